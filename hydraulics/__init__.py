@@ -1,0 +1,28 @@
+"""Hydraulic actuator: servo-valve, two chambers, friction.  Knows nothing of MuJoCo.
+
+The chamber ODE is a plain function of (state, inputs, frozen parameters); all arrays are
+vectorized over independent instances (shape (N,)).  SI units throughout.
+"""
+
+from hydraulics.params import HydraulicParams, HydraulicParamsError
+from hydraulics.state import HydraulicInputs, HydraulicState
+from hydraulics.actuator import Stepper, chamber_flows, derivatives, holding_state, rest_pressure, rest_state, rod_force, step
+from hydraulics.linear import NullPointCoefficients, null_point_coefficients, linearize
+
+__all__ = [
+    "HydraulicParams",
+    "HydraulicParamsError",
+    "HydraulicInputs",
+    "HydraulicState",
+    "Stepper",
+    "chamber_flows",
+    "derivatives",
+    "holding_state",
+    "rest_pressure",
+    "rod_force",
+    "rest_state",
+    "step",
+    "NullPointCoefficients",
+    "null_point_coefficients",
+    "linearize",
+]

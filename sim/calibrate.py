@@ -1,0 +1,242 @@
+"""Calibration of the MJCF structure and oil column against the paper's identified resonances.
+
+The free values of an EngineDesign (body masses, inertias and hinge heights, mount, duct, rod-end
+and gimbal stiffness and damping, the chamber dead volume and the cross-piston leakage) are fitted by
+least squares so that the linearized plant -- MuJoCo compiled from the generated MJCF, plus the
+linearized hydraulic ODE -- reproduces the targets of Table 3 (4th order) or Table 4 (6th order).
+Frequencies are weighted far above damping ratios, and weak priors keep the bodies near a plausible
+layout, since the targets alone leave a family of exact structures.  Deterministic: fixed start,
+no randomness.  The committed models/ files are the output of `gimbal calibrate --write`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from scipy.optimize import least_squares
+
+from hydraulics import HydraulicParams
+from sim.design import EngineDesign, Satellite, mjcf_text
+from sim.linearize import Mode, plant_modes, plant_state_space
+from sim.model import plant_from_model
+
+J_TOTAL, ARM = 1304.0, 0.845  # Table 1
+
+
+@dataclass(frozen=True)
+class Targets:
+    structural_poles: tuple[tuple[float, float], ...]
+    structural_zeros: tuple[tuple[float, float], ...]
+    composite_poles: tuple[tuple[float, float], ...]
+
+
+TARGETS = {
+    6: Targets(((70, 0.05), (100, 0.14), (158, 0.19)), ((80, 0.032), (130, 0.09)),
+               ((67, 0.055), (85, 0.15), (145, 0.10))),  # Table 4
+    4: Targets(((70, 0.05), (100, 0.186)), ((80, 0.034),), ((67, 0.055), (85, 0.15))),  # Table 3
+}
+
+# Starting structures: undamped exact solutions of the arrow-mass-matrix problem (design note sec. 3)
+# found once by a search over plausible layouts, with modal damping guesses.
+START = {
+    6: EngineDesign(
+        order=6, total_inertia=J_TOTAL, arm=ARM, head_mass=300.0, head_com_z=-0.15, gimbal_damping=200.0,
+        satellites=(
+            Satellite("nozzle", "nozzle_mount", 0.0, -0.96, -1.03, 1219.0, 422.0, 9.03e6, 1.5e4),
+            Satellite("turbopump", "turbopump_mount", 0.0, -1.34, -0.34, 523.0, 48.0, 1.32e5, 1.0e3),
+        ),
+        rod_end_stiffness=2.24e7, rod_end_damping=3.0e4, rod_end_length=0.25,
+        duct_stiffness=1.11e6, duct_damping=2.0e3, duct_z=-0.21, dead_volume=7.96e-4),
+    4: EngineDesign(
+        order=4, total_inertia=J_TOTAL, arm=ARM, head_mass=300.0, head_com_z=-0.15, gimbal_damping=200.0,
+        satellites=(Satellite("nozzle", "nozzle_mount", 0.0, -1.5, -1.2, 846.0, 656.0, 9.75e6, 2.0e4),),
+        rod_end_stiffness=1.63e7, rod_end_damping=3.0e4, rod_end_length=0.25, dead_volume=8.0e-4),
+}
+
+MIN_HEAD_INERTIA = 40.0  # kg m^2: a 300 kg head with 0.37 m radius of gyration
+MAX_NOZZLE_COM_Z, NOZZLE_COM_WEIGHT = -0.25, 40.0  # the chamber hangs below the gimbal: its centre of mass at least 0.25 m down
+
+
+@dataclass(frozen=True)
+class FreeValue:
+    """One fitted value: where it lives in the design, its transform and bounds (SI)."""
+
+    path: tuple[str, ...]  # ("rod_end_stiffness",) or ("satellite", name, field)
+    lower: float
+    upper: float
+    log: bool
+
+
+def free_values(order: int) -> list[FreeValue]:
+    sats = ("nozzle", "turbopump") if order == 6 else ("nozzle",)
+    out = []
+    for s in sats:
+        out += [FreeValue(("satellite", s, "hinge_z"), -2.0, 0.5, False),
+                FreeValue(("satellite", s, "com_drop"), -1.6, 1.6, False),
+                FreeValue(("satellite", s, "mass"), 80.0, 1500.0, True),
+                FreeValue(("satellite", s, "inertia"), 5.0, 900.0, True),
+                FreeValue(("satellite", s, "stiffness"), 1e3, 1e9, True),
+                FreeValue(("satellite", s, "damping"), 1.0, 1e6, True)]
+    out += [FreeValue(("rod_end_stiffness",), 1e6, 1e9, True),
+            FreeValue(("rod_end_damping",), 1.0, 1e6, True),
+            FreeValue(("gimbal_damping",), 1.0, 2e4, True),
+            FreeValue(("dead_volume",), 1e-4, 5e-3, True),
+            FreeValue(("internal_leakage",), 0.0, 2e-12, False),
+            FreeValue(("viscous_friction",), 100.0, 3e4, True)]
+    if order == 6:
+        out += [FreeValue(("duct_stiffness",), 1e3, 1e9, True),
+                FreeValue(("duct_damping",), 1.0, 1e6, True),
+                FreeValue(("duct_z",), -2.0, 0.3, False)]
+    return out
+
+
+def _get(design: EngineDesign, fv: FreeValue) -> float:
+    if fv.path[0] == "satellite":
+        return getattr(design.satellite(fv.path[1]), fv.path[2])
+    return getattr(design, fv.path[0])
+
+
+def _set(design: EngineDesign, fv: FreeValue, value: float) -> EngineDesign:
+    if fv.path[0] == "satellite":
+        return design.with_satellite(fv.path[1], **{fv.path[2]: value})
+    return replace(design, **{fv.path[0]: value})
+
+
+def pack(design: EngineDesign, fvs: list[FreeValue]) -> np.ndarray:
+    return np.array([np.log(_get(design, f)) if f.log else _get(design, f) for f in fvs])
+
+
+def unpack(x: np.ndarray, design: EngineDesign, fvs: list[FreeValue]) -> EngineDesign:
+    for f, v in zip(fvs, x):
+        design = _set(design, f, float(np.exp(v)) if f.log else float(v))
+    return design
+
+
+def bounds(fvs: list[FreeValue]):
+    lo = [np.log(f.lower) if f.log else f.lower for f in fvs]
+    hi = [np.log(f.upper) if f.log else f.upper for f in fvs]
+    return np.array(lo), np.array(hi)
+
+
+def hydraulic_params(hyd_config: dict, design: EngineDesign) -> HydraulicParams:
+    return HydraulicParams(**hyd_config, half_stroke=design.half_stroke, dead_volume=design.dead_volume,
+                           internal_leakage=design.internal_leakage, viscous_friction=design.viscous_friction)
+
+
+def design_modes(design: EngineDesign, hyd_config: dict):
+    """Compile the design's MJCF and linearize it with the hydraulics: the physics the tests check."""
+    model = mujoco.MjModel.from_xml_string(mjcf_text(design, f"engine_gimbal_{design.order}"))
+    plant = plant_from_model(model, "<calibration>")
+    return plant_modes(plant_state_space(plant, hydraulic_params(hyd_config, design)))
+
+
+FREQ_WEIGHT = 1.0 / 0.01  # 1 % frequency error counts as one unit
+ZETA_WEIGHT = 1.0 / 0.10  # 10 % relative damping error counts as one unit
+FREQ_MARGIN, ZETA_MARGIN = 0.012, 0.22  # beyond these (inside the 2 % / 30 % acceptance) errors cost 30x more
+PRIOR_WEIGHT = 0.01  # weak pull toward the starting layout
+
+
+def _mode_residuals(got: list[Mode], want) -> np.ndarray:
+    if len(got) < len(want):
+        return np.full(4 * len(want), 50.0)
+    got = got[:len(want)]
+    r = []
+    for m, (w, z) in zip(got, want):
+        ew, ez = np.log(m.omega_rad_s / w), np.log(max(m.zeta, 1e-6) / z)
+        r += [FREQ_WEIGHT * ew, ZETA_WEIGHT * ez,
+              30 * FREQ_WEIGHT * max(abs(ew) - FREQ_MARGIN, 0.0), 30 * ZETA_WEIGHT * max(abs(ez) - ZETA_MARGIN, 0.0)]
+    return np.array(r)
+
+
+def residuals(x, start: EngineDesign, fvs, hyd_config, targets: Targets) -> np.ndarray:
+    d = unpack(x, start, fvs)
+    prior = PRIOR_WEIGHT * (x - pack(start, fvs)) / np.where([f.log for f in fvs], 1.0, 1.0)
+    head = d.head_inertia
+    noz = d.satellite("nozzle")
+    com_z = noz.hinge_z - noz.com_drop
+    head_pen = np.array([10.0 * min(head - MIN_HEAD_INERTIA, 0.0) / MIN_HEAD_INERTIA,
+                         NOZZLE_COM_WEIGHT * max(com_z - MAX_NOZZLE_COM_Z, 0.0)])
+    if head <= 1.0:
+        return np.r_[np.full(4 * (3 * len(targets.structural_poles) - 1), 50.0), prior, head_pen]
+    try:
+        pm = design_modes(d, hyd_config)
+    except (ValueError, np.linalg.LinAlgError):
+        return np.r_[np.full(4 * (3 * len(targets.structural_poles) - 1), 50.0), prior, head_pen]
+    return np.r_[_mode_residuals(pm.structural_poles, targets.structural_poles),
+                 _mode_residuals(pm.structural_zeros, targets.structural_zeros),
+                 _mode_residuals(pm.composite_poles, targets.composite_poles), prior, head_pen]
+
+
+def calibrate(order: int, hyd_config: dict, start: EngineDesign | None = None, max_nfev: int = 1500,
+              verbose: int = 0) -> EngineDesign:
+    """Fit the free values of the `order` model; returns the calibrated design."""
+    if order not in TARGETS:
+        raise ValueError(f"calibration order: expected 4 or 6, got {order!r}")
+    start = START[order] if start is None else start
+    fvs = free_values(order)
+    lo, hi = bounds(fvs)
+    x0 = np.clip(pack(start, fvs), lo, hi)
+    sol = least_squares(residuals, x0, bounds=(lo, hi), args=(start, fvs, hyd_config, TARGETS[order]),
+                        x_scale="jac", max_nfev=max_nfev, verbose=verbose)
+    return unpack(sol.x, start, fvs)
+
+
+def comparison_table(design: EngineDesign, hyd_config: dict) -> list[tuple[str, float, float, float, float]]:
+    """Rows (quantity, target omega, achieved omega, target zeta, achieved zeta)."""
+    pm = design_modes(design, hyd_config)
+    t = TARGETS[design.order]
+    rows = []
+    for label, got, want in (("structural pole", pm.structural_poles, t.structural_poles),
+                             ("structural zero", pm.structural_zeros, t.structural_zeros),
+                             ("composite pole", pm.composite_poles, t.composite_poles)):
+        for k, (w, z) in enumerate(want):
+            m = got[k] if k < len(got) else Mode(float("nan"), float("nan"))
+            rows.append((f"{label} {k + 1}", w, m.omega_rad_s, z, m.zeta))
+    return rows
+
+
+FREQ_TOLERANCE, ZETA_TOLERANCE = 0.02, 0.30  # acceptance: each frequency within 2 %, each damping ratio within 30 %
+
+
+def within_tolerance(w_target: float, w_got: float, z_target: float, z_got: float) -> bool:
+    return (abs(w_got / w_target - 1.0) <= FREQ_TOLERANCE and abs(z_got / z_target - 1.0) <= ZETA_TOLERANCE)
+
+
+MODEL_FILES = {6: "engine_gimbal.xml", 4: "engine_gimbal_4th.xml"}
+
+
+def header(design: EngineDesign, hyd_config: dict) -> str:
+    """The model file's opening comment: topology, provenance and the target/achieved table."""
+    table = "\n".join(f"    {n:<18} {wt:7.2f} -> {wa:7.2f} rad/s   zeta {zt:.3f} -> {za:.3f}"
+                      for n, wt, wa, zt, za in comparison_table(design, hyd_config))
+    which = "Table 4 (6th-order load model)" if design.order == 6 else "Table 3 (4th-order load model)"
+    bodies = "engine head, nozzle and turbopump" if design.order == 6 else "engine head and nozzle (turbopump lumped into the head)"
+    return f"""  Engine gimbal of a 1200 kN kerolox engine with its electro-hydraulic TVC actuator.
+  GENERATED by `gimbal calibrate --write` (sim/calibrate.py, sim/design.py): do not edit by hand.
+
+  Bodies: {bodies}.  The actuator rod acts on the engine head (through the
+  compliant rod-end link `rod_end`); X_L1 is R times the absolute pitch of the nozzle.  Why the rod
+  body and the measured body differ: if the rod acted on the measured body itself, the rod would see
+  Z = K (1 - G_L) and the composite rod-loop resonances would follow from the structural ones and a
+  single oil stiffness, which cannot give 67/85/145 rad/s (design note sec. 3).  With the rod on the
+  head and the nozzle's pitch as output, the head-nozzle inertia coupling (offset centres of mass)
+  makes the identified set reachable by a passive structure.
+
+  Calibrated against {which}; linearized MuJoCo + hydraulics, target -> achieved:
+{table}
+  Values below marked 'calibrated' are outputs of that fit; comments give each derived number."""
+
+
+def write_model(design: EngineDesign, hyd_config: dict, folder: Path | None = None) -> Path:
+    """Write the calibrated MJCF (atomically) into models/ and return its path."""
+    from sim.config import REPO_ROOT
+    from sim.io import write_atomic
+
+    folder = REPO_ROOT / "models" if folder is None else Path(folder)
+    path = folder / MODEL_FILES[design.order]
+    text = mjcf_text(design, path.stem, header(design, hyd_config))
+    write_atomic(path, text)
+    return path

@@ -1,0 +1,219 @@
+"""Co-simulation: MuJoCo mechanics, hydraulic ODE and a digital controller, N engines in lockstep.
+
+Timing: the controller runs every control period h (1 ms by default).  At each cycle the rod
+sensor (X_p), the chamber pressures and the supply pressure are sampled, the controller computes
+its output v (m), and the valve current i = v K_o A_p / K_qi is held (zero-order hold) for the
+`substeps` physics steps of the cycle.  Each physics step: rod force from the current pressures
+and rod velocity -> MuJoCo mj_step (implicitfast) -> hydraulic step with the new rod position and
+velocity (hydraulics.actuator.Stepper: exact spool update, explicit Euler pressures; together a
+symplectic split of the oil-column oscillator, stable for omega dt < 2 -- the fastest mode, the rod
+mass between oil column and rod-end spring, sits near 1.8e3 rad/s, so omega dt = 0.18 at 1e-4 s).
+
+Instances are the N engines of one replicated MjModel (sim.model.replicate); the hydraulics and
+the controller are numpy arrays over N, so one engine is simply N = 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import mujoco
+import numpy as np
+
+from hydraulics import (HydraulicInputs, HydraulicParams, HydraulicState, Stepper, holding_state,
+                        null_point_coefficients, rest_state, rod_force)
+from sim.model import Plant
+from sim.plant import static_rod_force
+
+# Signals recorded every control cycle (SI): name -> description with unit
+SIGNALS = {
+    "x_c": "rod position command X_c, m",
+    "x_p": "rod position X_p (in-rod sensor, from mid-stroke), m",
+    "x_l1": "R times the measured body's pitch, m",
+    "gimbal_angle": "pitch of the measured body, rad",
+    "current": "valve current, A",
+    "spool": "spool opening, -1..1",
+    "p_a": "chamber A pressure, Pa",
+    "p_b": "chamber B pressure, Pa",
+    "p_supply": "supply pressure, Pa",
+    "rod_force": "rod force A_p (P_A - P_B) - friction, N",
+    "rod_velocity": "rod velocity, m/s",
+}
+
+
+class Controller(Protocol):
+    signals: dict
+
+    def reset(self) -> None: ...
+
+    def step(self, x_c, x_p, p_load, p_supply): ...
+
+
+class SupplyProfile(Protocol):
+    def __call__(self, t: float) -> float: ...
+
+
+@dataclass(frozen=True)
+class ConstantSupply:
+    pressure: float  # Pa
+
+    def __call__(self, t: float) -> float:
+        return self.pressure
+
+
+@dataclass(frozen=True)
+class RampSupply:
+    """Start-up: from `start` to `pressure` linearly over [t0, t0 + duration] (Pa, s)."""
+
+    pressure: float
+    duration: float
+    t0: float = 0.0
+    start: float = 0.0
+
+    def __call__(self, t: float) -> float:
+        if t <= self.t0:
+            return self.start
+        if t >= self.t0 + self.duration:
+            return self.pressure
+        return self.start + (self.pressure - self.start) * (t - self.t0) / self.duration
+
+
+@dataclass(frozen=True)
+class LossSupply:
+    """Supply loss: `pressure` until t_loss, then down to `level` over `duration` (Pa, s)."""
+
+    pressure: float
+    t_loss: float
+    level: float
+    duration: float = 0.05
+
+    def __call__(self, t: float) -> float:
+        if t <= self.t_loss:
+            return self.pressure
+        if t >= self.t_loss + self.duration:
+            return self.level
+        return self.pressure + (self.level - self.pressure) * (t - self.t_loss) / self.duration
+
+
+@dataclass
+class TimeSeries:
+    """Recorded signals, each an array of shape (n_samples, N); `time` shape (n_samples,), s."""
+
+    time: np.ndarray
+    signals: dict
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.signals[name]
+
+
+class CoSimulation:
+    """N engines, their hydraulics and one vectorized controller, stepped together."""
+
+    def __init__(self, plant: Plant, hyd: HydraulicParams, controller: Controller, open_loop_gain: float,
+                 control_period: float, supply: SupplyProfile | None = None):
+        model = plant.model
+        dt = model.opt.timestep
+        ratio = control_period / dt
+        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+            raise ValueError(f"co-simulation: expected the control period to be a whole number of physics steps, "
+                             f"got {control_period} s / {dt} s = {ratio:.6g}")
+        self.plant, self.hyd, self.controller = plant, hyd, controller
+        self.n = plant.n_engines
+        self.substeps = round(ratio)
+        self.dt, self.h = dt, control_period
+        self.supply = supply or ConstantSupply(hyd.supply_pressure)
+        self.stepper = Stepper(hyd, dt)
+        k_qi = null_point_coefficients(hyd).flow_gain_per_current
+        self.current_per_metre = open_loop_gain * hyd.piston_area / k_qi  # i = v K_o A_p / K_qi, A/m
+        self.data = mujoco.MjData(model)
+        self._rod_q = np.array([e.rod_qpos for e in plant.engines])
+        self._rod_v = np.array([e.rod_dof for e in plant.engines])
+        self._act = np.array([e.actuator for e in plant.engines])
+        self._body = np.array([e.measured_body for e in plant.engines])
+        self._rod_load = static_rod_force(plant)
+        self.reset()
+
+    def reset(self) -> None:
+        mujoco.mj_resetData(self.plant.model, self.data)
+        mujoco.mj_forward(self.plant.model, self.data)
+        p_s0 = self.supply(0.0)
+        if p_s0 >= 0.5 * self.hyd.supply_pressure:  # start at the equilibrium that holds the rod's weight
+            hold, _ = holding_state(self.hyd, self._rod_load, p_s0)
+            self.hstate = HydraulicState(*(np.repeat(getattr(hold, k), self.n) for k in HydraulicState.NAMES))
+        else:  # unpowered start (supply ramp): pressures at rest of whatever supply there is
+            self.hstate = rest_state(self.hyd, self.n, p_s0)
+        self.current = np.zeros(self.n)
+        self.time = 0.0
+        self.controller.reset()
+
+    def measured_pitch(self) -> np.ndarray:
+        """Pitch of each engine's measured body at the current qpos, rad."""
+        mujoco.mj_kinematics(self.plant.model, self.data)
+        xm = self.data.xmat[self._body]
+        return np.arctan2(xm[:, 2], xm[:, 8])
+
+    def run(self, command: Callable[[float], np.ndarray], duration: float, record_every_step: bool = False,
+            on_cycle: Callable[[int, int], None] | None = None) -> TimeSeries:
+        """Advance by `duration` s (a whole number of control cycles); command(t) gives X_c (m, shape (N,)).
+
+        Records SIGNALS and the controller's signals every control cycle (or every physics step if
+        record_every_step, where controller signals are held), sampled at the start of the cycle.
+        """
+        m, d, hyd, n = self.plant.model, self.data, self.hyd, self.n
+        cycles = int(round(duration / self.h))
+        rows = cycles * (self.substeps if record_every_step else 1)
+        flow_names = [f"q_{k}" for k in ("valve_a", "valve_b", "displacement_a", "displacement_b", "leakage_a", "leakage_b")]
+        names = list(SIGNALS) + [f"control/{k}" for k in self.controller.signals] + (flow_names if record_every_step else [])
+        rec = {k: np.empty((rows, n)) for k in names}
+        times = np.empty(rows)
+        qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
+        rq, rv, act = self._rod_q, self._rod_v, self._act
+        row = 0
+        for k in range(cycles):
+            t_cycle = self.time
+            x_p = qpos[rq].copy()
+            p_s = self.supply(t_cycle)
+            p_s_arr = np.full(n, p_s)
+            x_c = np.broadcast_to(np.asarray(command(t_cycle), float), (n,))
+            v = self.controller.step(x_c, x_p, self.hstate.p_a - self.hstate.p_b, p_s_arr)
+            self.current = np.asarray(v, float) * self.current_per_metre
+            if not record_every_step:
+                row = self._record(rec, times, row, x_c, p_s_arr)
+            for _ in range(self.substeps):
+                if record_every_step:
+                    row = self._record(rec, times, row, x_c, p_s_arr)
+                vel = qvel[rv]
+                ctrl[act] = rod_force(self.hstate, vel, hyd)
+                mujoco.mj_step(m, d)
+                self.time += self.dt
+                p_s_arr = np.full(n, self.supply(self.time))
+                flows = {} if record_every_step else None
+                self.hstate = self.stepper.step(self.hstate, HydraulicInputs(self.current, qpos[rq], qvel[rv], p_s_arr), flows)
+                if record_every_step:  # the flows that moved the pressures from this row to the next
+                    for key, val in flows.items():
+                        rec[f"q_{key}"][row - 1] = val
+            self.time = t_cycle + self.h
+            if on_cycle is not None:
+                on_cycle(k + 1, cycles)
+        return TimeSeries(times[:row], {k: v[:row] for k, v in rec.items()})
+
+    def _record(self, rec, times, row, x_c, p_s_arr) -> int:
+        d, rq, rv = self.data, self._rod_q, self._rod_v
+        pitch = self.measured_pitch()
+        vel = d.qvel[rv].copy()
+        times[row] = self.time
+        rec["x_c"][row] = x_c
+        rec["x_p"][row] = d.qpos[rq]
+        rec["x_l1"][row] = self.plant.arm * pitch
+        rec["gimbal_angle"][row] = pitch
+        rec["current"][row] = self.current
+        rec["spool"][row] = self.hstate.spool
+        rec["p_a"][row] = self.hstate.p_a
+        rec["p_b"][row] = self.hstate.p_b
+        rec["p_supply"][row] = p_s_arr
+        rec["rod_force"][row] = rod_force(self.hstate, vel, self.hyd)
+        rec["rod_velocity"][row] = vel
+        for key, val in self.controller.signals.items():
+            rec[f"control/{key}"][row] = val
+        return row + 1

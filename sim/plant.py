@@ -1,0 +1,70 @@
+"""One entry point from files to a ready plant: model + config -> Plant, HydraulicParams, controller."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from hydraulics import HydraulicParams, null_point_coefficients
+from sim.config import DEFAULT_MODEL, Config, load_config
+from sim.errors import InputError
+from sim.model import Plant, load_plant, replicate
+
+
+@dataclass(frozen=True)
+class Setup:
+    config: Config
+    plant: Plant
+    hydraulics: HydraulicParams
+
+
+def hydraulics_for(config: Config, plant: Plant) -> HydraulicParams:
+    """Config values merged with the model's calibrated ones (each chosen in exactly one place)."""
+    clash = sorted(set(config.hydraulics) & set(plant.hydraulic_values))
+    if clash:
+        raise InputError(f"config [hydraulics]: {clash[0]!r} is calibrated per model and lives in the MJCF <custom>, not in the config")
+    try:
+        return HydraulicParams(**config.hydraulics, half_stroke=plant.half_stroke, **plant.hydraulic_values)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+
+
+def load_setup(model_path: str | Path | None = None, config_path: str | Path | None = None, n: int = 1) -> Setup:
+    config = load_config(config_path)
+    path = DEFAULT_MODEL if model_path is None else model_path
+    plant = load_plant(path) if n == 1 else replicate(path, n)
+    hyd = hydraulics_for(config, plant)
+    dt = plant.model.opt.timestep
+    if abs(dt - config.simulation.physics_step) > 1e-12:
+        plant.model.opt.timestep = config.simulation.physics_step
+    return Setup(config, plant, hyd)
+
+
+def total_inertia(plant: Plant) -> float:
+    """Rigid-body inertia of everything the gimbal carries, about the gimbal axis, kg m^2 (mass matrix entry)."""
+    m = plant.model
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    full = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, full)
+    gimbal_dof = m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "gimbal")]
+    return float(full[gimbal_dof, gimbal_dof])
+
+
+def hydraulic_natural_frequency(plant: Plant, hyd: HydraulicParams) -> float:
+    """sqrt(K_h / M), K_h = beta A_p^2 (1/V_A + 1/V_B) at mid-stroke, M = J / R^2 (rad/s)."""
+    mass = total_inertia(plant) / plant.arm**2
+    return float(np.sqrt(null_point_coefficients(hyd).oil_column_stiffness / mass))
+
+
+def static_rod_force(plant: Plant) -> float:
+    """Rod force that holds the engine at rest at zero angle, N (the rod's own weight: the engine's
+    gravity torque is zero there by design).  qacc = 0 needs actuator force = bias - passive."""
+    m = plant.model
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    dof = plant.engines[0].rod_dof
+    return float(d.qfrc_bias[dof] - d.qfrc_passive[dof])

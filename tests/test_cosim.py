@@ -1,0 +1,88 @@
+"""Co-simulation of MuJoCo, the hydraulic ODE and a proportional rod loop."""
+
+import numpy as np
+import pytest
+
+from control import ProportionalController
+from sim.cosim import CoSimulation
+from sim.plant import load_setup
+
+from tests.conftest import MODEL_6TH
+
+DT_CONTROL = 1e-3  # Table 1
+
+
+def _sim(setup, k_o, n=1):
+    ctl = ProportionalController(1.0, dt=DT_CONTROL, n_instances=n)
+    return CoSimulation(setup.plant, setup.hydraulics, ctl, k_o, DT_CONTROL)
+
+
+def _angle_to_rod(setup, deg):
+    return setup.plant.arm * np.sin(np.radians(deg))  # rod travel for a gimbal angle, real geometry
+
+
+def test_rest_with_closed_loop(setup6):
+    """K_o = 15 rad/s, zero command, 10 s: the engine stays put, no warning, pressures near half supply."""
+    sim = _sim(setup6, 15.0)
+    ts = sim.run(lambda t: np.zeros(1), 10.0)
+    assert np.max(np.abs(ts["gimbal_angle"] - ts["gimbal_angle"][0])) < 1e-4  # rad, acceptance
+    assert all(w.number == 0 for w in sim.data.warning), "MuJoCo raised a warning"
+    h = setup6.hydraulics
+    half = 0.5 * (h.supply_pressure + h.return_pressure)
+    for p in ("p_a", "p_b"):
+        # within 1 % of supply of the mid pressure: the clearance leakage defines it, external leakage shifts it slightly
+        assert abs(ts[p][-1, 0] - half) < 0.01 * h.supply_pressure
+
+
+def test_step_settles(setup6):
+    """A 1 degree command step settles into a 2 % band within 1 s, with no sustained oscillation."""
+    x_c = _angle_to_rod(setup6, 1.0)
+    ts = _sim(setup6, 15.0).run(lambda t: np.full(1, x_c), 2.0)
+    x = ts["x_p"][:, 0]
+    outside = np.nonzero(np.abs(x - x_c) > 0.02 * x_c)[0]
+    settle = ts.time[outside[-1] + 1] if len(outside) else 0.0
+    assert settle < 1.0
+    tail = x[ts.time > 1.5]
+    assert np.ptp(tail) < 0.002 * x_c  # last 0.5 s: no oscillation above 0.2 % of the step
+
+
+def test_runs_are_bit_identical(setup6):
+    x_c = _angle_to_rod(setup6, 0.5)
+    cmd = lambda t: np.full(1, x_c * np.sin(30.0 * t))  # noqa: E731
+    a = _sim(setup6, 15.0).run(cmd, 0.5)
+    b = _sim(setup6, 15.0).run(cmd, 0.5)
+    for k in a.signals:
+        assert np.array_equal(a[k], b[k], equal_nan=True), k  # unconfigured gates are NaN
+
+
+def test_lockstep_equals_single_runs():
+    """Three engines in one MjModel, each with its own command, equal three single runs bit for bit."""
+    amps = np.array([0.2, 0.5, 1.0])
+    many = load_setup(MODEL_6TH, n=3)
+    single = load_setup(MODEL_6TH)
+    xr = single.plant.arm * np.sin(np.radians(amps))
+    ts = _sim(many, 15.0, n=3).run(lambda t: xr * np.sin(20.0 * t), 0.4)
+    for k in range(3):
+        one = _sim(single, 15.0).run(lambda t, k=k: np.full(1, xr[k] * np.sin(20.0 * t)), 0.4)
+        for name in ("x_p", "x_l1", "p_a", "p_b", "current"):
+            assert np.array_equal(ts[name][:, k], one[name][:, 0]), (k, name)
+
+
+def test_fluid_volume_balance(setup6):
+    """2 deg, 20 rad/s sine: per chamber, the integral of the net flow equals the integral of (V/beta) dP."""
+    h = setup6.hydraulics
+    x_c = _angle_to_rod(setup6, 2.0)
+    sim = _sim(setup6, 15.0)
+    ts = sim.run(lambda t: np.full(1, x_c * np.sin(20.0 * t)), 2.0, record_every_step=True)
+    x = ts["x_p"][:, 0]
+    for ch in ("a", "b"):
+        p = ts[f"p_{ch}"][:, 0]
+        v_a, v_b = h.chamber_volumes(x[1:])  # volume at the end of each step, as the integrator uses it
+        vol = v_a if ch == "a" else v_b
+        storage = np.sum(vol / h.bulk_modulus * np.diff(p))
+        q_valve = ts[f"q_valve_{ch}"][:-1, 0]
+        net = np.sum((q_valve + ts[f"q_displacement_{ch}"][:-1, 0] + ts[f"q_leakage_{ch}"][:-1, 0]) * sim.dt)
+        scale = np.sum(np.abs(q_valve) * sim.dt)
+        assert abs(net - storage) <= 1e-4 * scale, ch
+        assert p.min() > h.cavitation_floor  # the floor never engaged
+        assert p.max() <= h.supply_pressure  # no pressure above supply
