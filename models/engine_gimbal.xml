@@ -11,14 +11,14 @@
   makes the identified set reachable by a passive structure.
 
   Calibrated against Table 4 (6th-order load model); linearized MuJoCo + hydraulics, target -> achieved:
-    structural pole 1    70.00 ->   69.50 rad/s   zeta 0.050 -> 0.041
-    structural pole 2   100.00 ->  100.80 rad/s   zeta 0.140 -> 0.134
-    structural pole 3   158.00 ->  156.12 rad/s   zeta 0.190 -> 0.200
-    structural zero 1    80.00 ->   79.57 rad/s   zeta 0.032 -> 0.040
-    structural zero 2   130.00 ->  131.18 rad/s   zeta 0.090 -> 0.077
-    composite pole 1     67.00 ->   67.72 rad/s   zeta 0.055 -> 0.055
-    composite pole 2     85.00 ->   84.58 rad/s   zeta 0.150 -> 0.120
-    composite pole 3    145.00 ->  145.96 rad/s   zeta 0.100 -> 0.125
+    structural pole 1    70.00 ->   69.32 rad/s   zeta 0.050 -> 0.041
+    structural pole 2   100.00 ->  100.73 rad/s   zeta 0.140 -> 0.130
+    structural pole 3   158.00 ->  156.12 rad/s   zeta 0.190 -> 0.191
+    structural zero 1    80.00 ->   80.04 rad/s   zeta 0.032 -> 0.038
+    structural zero 2   130.00 ->  130.72 rad/s   zeta 0.090 -> 0.077
+    composite pole 1     67.00 ->   67.56 rad/s   zeta 0.055 -> 0.057
+    composite pole 2     85.00 ->   84.56 rad/s   zeta 0.150 -> 0.123
+    composite pole 3    145.00 ->  145.92 rad/s   zeta 0.100 -> 0.125
   Values below marked 'calibrated' are outputs of that fit; comments give each derived number.
 -->
 <mujoco model="engine_gimbal">
@@ -36,11 +36,11 @@
     <text name="measured_body" data="nozzle"/>
     <!-- Calibrated with the structure (sim/calibrate.py): oil column K_h = beta A_p^2 (1/V_A + 1/V_B),
          V_A = V_B = dead volume + A_p * half stroke at mid-stroke. -->
-    <numeric name="hydraulics_dead_volume_m3" data="0.000695357974"/>
-    <numeric name="hydraulics_internal_leakage_m3_s_pa" data="1.85118143e-12"/>
+    <numeric name="hydraulics_dead_volume_m3" data="0.000696568281"/>
+    <numeric name="hydraulics_internal_leakage_m3_s_pa" data="1.90148756e-12"/>
     <!-- Piston seal and guide viscous friction B_v: damps the rod's motion relative to the cylinder,
          hence the composite modes but not the blocked-rod structural ones. -->
-    <numeric name="hydraulics_viscous_friction_n_s_m" data="23830.099"/>
+    <numeric name="hydraulics_viscous_friction_n_s_m" data="27487.9865"/>
     <!-- Structural calibration order (Table 3: 4, Table 4: 6). -->
     <numeric name="structural_order" data="6"/>
   </custom>
@@ -95,52 +95,52 @@
     </body>
 
     <!-- Engine head on the gimbal.  Total inertia about the gimbal J = 1304 kg m^2 (Table 1):
-         head 39.83 kg m^2 about its centre of mass + m r^2 of each body; total mass 1930.6 kg. -->
+         head 39.96 kg m^2 about its centre of mass + m r^2 of each body; total mass 1865.5 kg. -->
     <body name="engine_head" pos="0 0 0">
-      <joint name="gimbal" type="hinge" axis="0 1 0" damping="14703.5765"/>
-      <!-- Centre of mass x = -sum(m_i x_i)/m_head = -0.0000 m: the engine's centre of mass lies on the gimbal's vertical. -->
-      <inertial pos="-0 0 -0.15" mass="300" diaginertia="39.8337807 39.8337807 19.9168903"/>
+      <joint name="gimbal" type="hinge" axis="0 1 0" damping="17228.5244"/>
+      <!-- Centre of mass x = -sum(m_i x_i)/m_head = 0.5012 m: the engine's centre of mass lies on the gimbal's vertical. -->
+      <inertial pos="0.501152763 0 -0.15" mass="300" diaginertia="39.9625772 39.9625772 19.9812886"/>
       <geom name="head_dome" class="visual_metal" type="sphere" size="0.25" pos="0 0 -0.1"/>
       <geom name="clevis_arm" class="visual_frame" type="box" size="0.4225 0.05 0.04" pos="0.4225 0 0"/>
       <site name="clevis" class="anchor" pos="0.845 0 0"/>
 
-      <!-- nozzle: m = 1095.50427 kg, pitch inertia 595.534561 kg m^2 about its centre of mass,
-           centre of mass -0.783895384 m below the hinge; about the hinge j = I + m d^2 = 1269 kg m^2.
-           Mount stiffness k = 6.40167e+06 N m/rad, damping 6519.23 N m s/rad: alone, with the
-           head clamped, sqrt(k/j) = 71.03 rad/s and zeta = b / (2 sqrt(k j)) = 0.036. -->
-      <body name="nozzle" pos="0 0 -1.00458573">
-        <joint name="nozzle_mount" class="compliant_mount" stiffness="6401667.29" damping="6519.23099"/>
-        <inertial pos="0 0 0.783895384" mass="1095.50427" diaginertia="595.534561 595.534561 297.76728"/>
-        <geom name="nozzle_chamber" class="visual_metal" type="cylinder" size="0.22 0.3" pos="0 0 0.783895384"/>
-        <geom name="nozzle_throat" class="visual_metal" type="cylinder" size="0.13 0.12" pos="0 0 0.383895384"/>
-        <geom name="nozzle_bell" class="visual_nozzle" type="mesh" mesh="bell" pos="0 0 0.283895384"/>
-        <site name="nozzle_duct_port" class="anchor" pos="-0.25 0 0.734672874"/>
-        <site name="nozzle_exit" class="anchor" pos="0 0 -0.916104616"/>
+      <!-- nozzle: m = 1064.35543 kg, pitch inertia 586.827632 kg m^2 about its centre of mass,
+           centre of mass -0.765732881 m below the hinge; about the hinge j = I + m d^2 = 1211 kg m^2.
+           Mount stiffness k = 5.96067e+06 N m/rad, damping 6175.97 N m s/rad: alone, with the
+           head clamped, sqrt(k/j) = 70.16 rad/s and zeta = b / (2 sqrt(k j)) = 0.036. -->
+      <body name="nozzle" pos="0 0 -1.01237027">
+        <joint name="nozzle_mount" class="compliant_mount" stiffness="5960671.13" damping="6175.96572"/>
+        <inertial pos="0 0 0.765732881" mass="1064.35543" diaginertia="586.827632 586.827632 293.413816"/>
+        <geom name="nozzle_chamber" class="visual_metal" type="cylinder" size="0.22 0.35" pos="0 0 0.462370269"/>
+        <geom name="nozzle_throat" class="visual_metal" type="cylinder" size="0.13 0.1" pos="0 0 0.0323702688"/>
+        <geom name="nozzle_bell" class="visual_nozzle" type="mesh" mesh="bell" pos="0 0 -0.0376297312"/>
+        <site name="nozzle_duct_port" class="anchor" pos="-0.25 0 0.722006591"/>
+        <site name="nozzle_exit" class="anchor" pos="0 0 -1.23762973"/>
       </body>
-      <!-- turbopump: m = 535.118525 kg, pitch inertia 45.3535074 kg m^2 about its centre of mass,
-           centre of mass -0.330815961 m below the hinge; about the hinge j = I + m d^2 = 103.9 kg m^2.
-           Mount stiffness k = 385258 N m/rad, damping 269.468 N m s/rad: alone, with the
-           head clamped, sqrt(k/j) = 60.89 rad/s and zeta = b / (2 sqrt(k j)) = 0.021. -->
-      <body name="turbopump" pos="0 0 -1.35669395">
-        <joint name="turbopump_mount" class="compliant_mount" stiffness="385258.42" damping="269.468368"/>
-        <inertial pos="0 0 0.330815961" mass="535.118525" diaginertia="45.3535074 45.3535074 22.6767537"/>
-        <geom name="turbopump_housing" class="visual_pump" type="cylinder" size="0.17 0.32" pos="0 0 0.330815961"/>
-        <geom name="turbopump_turbine" class="visual_pump" type="cylinder" size="0.2 0.07" pos="0 0 -0.0691840386"/>
-        <site name="turbopump_duct_port" class="anchor" pos="-0.5 0 1.08678109"/>
+      <!-- turbopump: m = 501.152763 kg, pitch inertia 39.4146418 kg m^2 about its centre of mass,
+           centre of mass -0.395421883 m below the hinge; about the hinge j = I + m d^2 = 117.8 kg m^2.
+           Mount stiffness k = 734560 N m/rad, damping 245.168 N m s/rad: alone, with the
+           head clamped, sqrt(k/j) = 78.97 rad/s and zeta = b / (2 sqrt(k j)) = 0.013. -->
+      <body name="turbopump" pos="-0.3 0 -1.33863435">
+        <joint name="turbopump_mount" class="compliant_mount" stiffness="734559.926" damping="245.16802"/>
+        <inertial pos="0 0 0.395421883" mass="501.152763" diaginertia="39.4146418 39.4146418 19.7073209"/>
+        <geom name="turbopump_housing" class="visual_pump" type="cylinder" size="0.16 0.3" pos="-0.15 0 0.588634346"/>
+        <geom name="turbopump_turbine" class="visual_pump" type="cylinder" size="0.19 0.07" pos="-0.15 0 0.238634346"/>
+        <site name="turbopump_duct_port" class="anchor" pos="-0.2 0 1.04827067"/>
       </body>
     </body>
   </worldbody>
 
   <tendon>
-    <!-- Rod end: rod eye, clevis and bracket in series, k = 2.25302e+07 N/m, b = 74706.7 N s/m
+    <!-- Rod end: rod eye, clevis and bracket in series, k = 2.22526e+07 N/m, b = 66527.6 N s/m
          (calibrated); blocked-rod stiffness seen at the clevis. -->
-    <spatial name="rod_end" class="link" stiffness="22530208.9" damping="74706.676" springlength="0.25">
+    <spatial name="rod_end" class="link" stiffness="22252570.3" damping="66527.6067" springlength="0.25">
       <site site="rod_eye"/>
       <site site="clevis"/>
     </spatial>
-    <!-- Propellant ducts between turbopump and chamber: a horizontal link at z = -0.269912858 m with
-         k = 941248 N/m and b = 1239.25 N s/m (calibrated). -->
-    <spatial name="ducts" class="duct" stiffness="941247.732" damping="1239.24748">
+    <!-- Propellant ducts between turbopump and chamber: a horizontal link at z = -0.290363678 m with
+         k = 904435 N/m and b = 1503.67 N s/m (calibrated). -->
+    <spatial name="ducts" class="duct" stiffness="904434.742" damping="1503.66578">
       <site site="nozzle_duct_port"/>
       <site site="turbopump_duct_port"/>
     </spatial>

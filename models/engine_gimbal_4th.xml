@@ -33,11 +33,11 @@
     <text name="measured_body" data="nozzle"/>
     <!-- Calibrated with the structure (sim/calibrate.py): oil column K_h = beta A_p^2 (1/V_A + 1/V_B),
          V_A = V_B = dead volume + A_p * half stroke at mid-stroke. -->
-    <numeric name="hydraulics_dead_volume_m3" data="0.000517305698"/>
-    <numeric name="hydraulics_internal_leakage_m3_s_pa" data="6.15033213e-19"/>
+    <numeric name="hydraulics_dead_volume_m3" data="0.00051724905"/>
+    <numeric name="hydraulics_internal_leakage_m3_s_pa" data="4.89059373e-21"/>
     <!-- Piston seal and guide viscous friction B_v: damps the rod's motion relative to the cylinder,
          hence the composite modes but not the blocked-rod structural ones. -->
-    <numeric name="hydraulics_viscous_friction_n_s_m" data="29872.7176"/>
+    <numeric name="hydraulics_viscous_friction_n_s_m" data="29960.7735"/>
     <!-- Structural calibration order (Table 3: 4, Table 4: 6). -->
     <numeric name="structural_order" data="4"/>
   </custom>
@@ -92,34 +92,34 @@
     </body>
 
     <!-- Engine head on the gimbal.  Total inertia about the gimbal J = 1304 kg m^2 (Table 1):
-         head 629.1 kg m^2 about its centre of mass + m r^2 of each body; total mass 1127.1 kg. -->
+         head 631.1 kg m^2 about its centre of mass + m r^2 of each body; total mass 1165.5 kg. -->
     <body name="engine_head" pos="0 0 0">
-      <joint name="gimbal" type="hinge" axis="0 1 0" damping="15416.7092"/>
+      <joint name="gimbal" type="hinge" axis="0 1 0" damping="15405.1307"/>
       <!-- Centre of mass x = -sum(m_i x_i)/m_head = -0.0000 m: the engine's centre of mass lies on the gimbal's vertical. -->
-      <inertial pos="-0 0 -0.15" mass="300" diaginertia="629.129153 629.129153 314.564577"/>
+      <inertial pos="-0 0 -0.15" mass="300" diaginertia="631.141336 631.141336 315.570668"/>
       <geom name="head_dome" class="visual_metal" type="sphere" size="0.25" pos="0 0 -0.1"/>
       <geom name="clevis_arm" class="visual_frame" type="box" size="0.4225 0.05 0.04" pos="0.4225 0 0"/>
       <site name="clevis" class="anchor" pos="0.845 0 0"/>
 
-      <!-- nozzle: m = 827.088186 kg, pitch inertia 611.335362 kg m^2 about its centre of mass,
-           centre of mass -1.17557562 m below the hinge; about the hinge j = I + m d^2 = 1754 kg m^2.
-           Mount stiffness k = 8.93429e+06 N m/rad, damping 8103.09 N m s/rad: alone, with the
+      <!-- nozzle: m = 865.528384 kg, pitch inertia 609.944865 kg m^2 about its centre of mass,
+           centre of mass -1.14965836 m below the hinge; about the hinge j = I + m d^2 = 1754 kg m^2.
+           Mount stiffness k = 8.93223e+06 N m/rad, damping 8101.31 N m s/rad: alone, with the
            head clamped, sqrt(k/j) = 71.36 rad/s and zeta = b / (2 sqrt(k j)) = 0.032. -->
-      <body name="nozzle" pos="0 0 -1.43760064">
-        <joint name="nozzle_mount" class="compliant_mount" stiffness="8934285.76" damping="8103.08804"/>
-        <inertial pos="0 0 1.17557562" mass="827.088186" diaginertia="611.335362 611.335362 305.667681"/>
-        <geom name="nozzle_chamber" class="visual_metal" type="cylinder" size="0.22 0.3" pos="0 0 1.17557562"/>
-        <geom name="nozzle_throat" class="visual_metal" type="cylinder" size="0.13 0.12" pos="0 0 0.775575617"/>
-        <geom name="nozzle_bell" class="visual_nozzle" type="mesh" mesh="bell" pos="0 0 0.675575617"/>
-        <site name="nozzle_exit" class="anchor" pos="0 0 -0.524424383"/>
+      <body name="nozzle" pos="0 0 -1.40439275">
+        <joint name="nozzle_mount" class="compliant_mount" stiffness="8932232.89" damping="8101.30712"/>
+        <inertial pos="0 0 1.14965836" mass="865.528384" diaginertia="609.944865 609.944865 304.972433"/>
+        <geom name="nozzle_chamber" class="visual_metal" type="cylinder" size="0.22 0.35" pos="0 0 0.854392751"/>
+        <geom name="nozzle_throat" class="visual_metal" type="cylinder" size="0.13 0.1" pos="0 0 0.424392751"/>
+        <geom name="nozzle_bell" class="visual_nozzle" type="mesh" mesh="bell" pos="0 0 0.354392751"/>
+        <site name="nozzle_exit" class="anchor" pos="0 0 -0.845607249"/>
       </body>
     </body>
   </worldbody>
 
   <tendon>
-    <!-- Rod end: rod eye, clevis and bracket in series, k = 1.62816e+07 N/m, b = 47143.9 N s/m
+    <!-- Rod end: rod eye, clevis and bracket in series, k = 1.6282e+07 N/m, b = 47161.1 N s/m
          (calibrated); blocked-rod stiffness seen at the clevis. -->
-    <spatial name="rod_end" class="link" stiffness="16281644.8" damping="47143.894" springlength="0.25">
+    <spatial name="rod_end" class="link" stiffness="16282003.5" damping="47161.1063" springlength="0.25">
       <site site="rod_eye"/>
       <site site="clevis"/>
     </spatial>

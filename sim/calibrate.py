@@ -46,7 +46,7 @@ START = {
         order=6, total_inertia=J_TOTAL, arm=ARM, head_mass=300.0, head_com_z=-0.15, gimbal_damping=200.0,
         satellites=(
             Satellite("nozzle", "nozzle_mount", 0.0, -0.96, -1.03, 1219.0, 422.0, 9.03e6, 1.5e4),
-            Satellite("turbopump", "turbopump_mount", 0.0, -1.34, -0.34, 523.0, 48.0, 1.32e5, 1.0e3),
+            Satellite("turbopump", "turbopump_mount", -0.3, -1.34, -0.34, 523.0, 48.0, 1.32e5, 1.0e3),
         ),
         rod_end_stiffness=2.24e7, rod_end_damping=3.0e4, rod_end_length=0.25,
         duct_stiffness=1.11e6, duct_damping=2.0e3, duct_z=-0.21, dead_volume=7.96e-4),

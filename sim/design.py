@@ -117,13 +117,22 @@ def _diag(iyy: float) -> str:
     return f"{_g(iyy)} {_g(iyy)} {_g(0.5 * iyy)}"
 
 
-_VISUALS = {
-    "nozzle": """        <geom name="nozzle_chamber" class="visual_metal" type="cylinder" size="0.22 0.3" pos="0 0 {cz}"/>
-        <geom name="nozzle_throat" class="visual_metal" type="cylinder" size="0.13 0.12" pos="0 0 {tz}"/>
-        <geom name="nozzle_bell" class="visual_nozzle" type="mesh" mesh="bell" pos="0 0 {bz}"/>""",
-    "turbopump": """        <geom name="turbopump_housing" class="visual_pump" type="cylinder" size="0.17 0.32" pos="0 0 {cz}"/>
-        <geom name="turbopump_turbine" class="visual_pump" type="cylinder" size="0.2 0.07" pos="0 0 {tz}"/>""",
+_VISUALS = {  # visual geometry in world-fixed layout (z of the engine at rest), placed in the body frame
+    "nozzle": (("nozzle_chamber", "visual_metal", "cylinder", "0.22 0.35", 0.0, -0.55),
+               ("nozzle_throat", "visual_metal", "cylinder", "0.13 0.1", 0.0, -0.98),
+               ("nozzle_bell", "visual_nozzle", "mesh", None, 0.0, -1.05)),
+    "turbopump": (("turbopump_housing", "visual_pump", "cylinder", "0.16 0.3", -0.45, -0.75),
+                  ("turbopump_turbine", "visual_pump", "cylinder", "0.19 0.07", -0.45, -1.1)),
 }
+
+
+def _visual_geoms(s: Satellite) -> str:
+    lines = []
+    for name, cls, kind, size, x, z in _VISUALS[s.name]:
+        shape = 'mesh="bell"' if kind == "mesh" else f'size="{size}"'
+        lines.append(f'        <geom name="{name}" class="{cls}" type="{kind}" {shape} '
+                     f'pos="{_g(x - s.hinge_x)} 0 {_g(z - s.hinge_z)}"/>')
+    return "\n".join(lines)
 
 
 def mjcf_text(d: EngineDesign, model_name: str, header_comment: str = "") -> str:
@@ -141,13 +150,13 @@ def mjcf_text(d: EngineDesign, model_name: str, header_comment: str = "") -> str
         j_hinge = s.inertia + s.mass * drop**2
         w_clamped = np.sqrt(s.stiffness / j_hinge)
         zeta_clamped = s.damping / (2.0 * np.sqrt(s.stiffness * j_hinge))
-        vis = _VISUALS[s.name].format(cz=_g(-drop), tz=_g(-drop - 0.4), bz=_g(-drop - 0.5))
+        vis = _visual_geoms(s)
         sites = ""
         if d.duct_stiffness > 0:
             port_x = DUCT_PORT_X[s.name] - s.hinge_x  # world x of the port, in the body frame at rest
             sites = f'\n        <site name="{s.name}_duct_port" class="anchor" pos="{_g(port_x)} 0 {_g(d.duct_z - s.hinge_z)}"/>'
         if s.name == "nozzle":
-            sites += f'\n        <site name="nozzle_exit" class="anchor" pos="0 0 {_g(-drop - 1.7)}"/>'
+            sites += f'\n        <site name="nozzle_exit" class="anchor" pos="0 0 {_g(-2.25 - s.hinge_z)}"/>'
         satellites_xml.append(f"""
       <!-- {s.name}: m = {_g(s.mass)} kg, pitch inertia {_g(s.inertia)} kg m^2 about its centre of mass,
            centre of mass {_g(drop)} m below the hinge; about the hinge j = I + m d^2 = {j_hinge:.4g} kg m^2.

@@ -22,7 +22,7 @@ from hydraulics import HydraulicInputs, HydraulicParams, holding_state, lineariz
 from sim.model import Plant, pitch_angle
 from sim.plant import static_rod_force
 
-OUTPUTS = ("x_p", "x_l1")
+OUTPUTS = ("x_p", "x_l1", "p_load")  # m, m, Pa (P_A - P_B)
 ROUTES = ("qacc", "transition")
 
 
@@ -191,11 +191,13 @@ def plant_state_space(plant: Plant, hyd: HydraulicParams, route: str = "qacc") -
     b = np.zeros((2 * nv + nh, 1))
     b[:2 * nv, 0] = bf * h.force_input[col["current"]]
     b[2 * nv:, 0] = h.b[:, col["current"]]
-    c = np.zeros((2, 2 * nv + nh))
-    c[:, :2 * nv] = output_rows(plant)
+    c = np.zeros((3, 2 * nv + nh))
+    c[:2, :2 * nv] = output_rows(plant)
+    c[2, 2 * nv + h.state_names.index("p_a")] = 1.0
+    c[2, 2 * nv + h.state_names.index("p_b")] = -1.0
     joint_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, model.dof_jntid[k]) for k in range(nv)]
     names = tuple([f"dq_{n}" for n in joint_names] + [f"v_{n}" for n in joint_names] + list(h.state_names))
-    return StateSpace(a, b, c, np.zeros((2, 1)), names, ("current",), OUTPUTS)
+    return StateSpace(a, b, c, np.zeros((3, 1)), names, ("current",), OUTPUTS)
 
 
 def closed_rod_loop(ss: StateSpace, current_per_metre: float) -> StateSpace:
@@ -203,7 +205,8 @@ def closed_rod_loop(ss: StateSpace, current_per_metre: float) -> StateSpace:
     k = current_per_metre
     r = ss.output_row("x_p")
     a = ss.a - k * ss.b[:, [0]] @ ss.c[[r]]
-    return StateSpace(a, k * ss.b[:, [0]], ss.c, np.zeros((2, 1)), ss.state_names, ("x_c",), ss.output_names)
+    return StateSpace(a, k * ss.b[:, [0]], ss.c, np.zeros((len(ss.output_names), 1)), ss.state_names, ("x_c",),
+                      ss.output_names)
 
 
 # ---- poles and zeros as (omega, zeta) ---------------------------------------------------------

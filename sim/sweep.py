@@ -1,0 +1,201 @@
+"""Stepped-sine sweeps of the co-simulation, the way a test engineer measures on the rig.
+
+Each frequency is one engine instance; instances of similar duration run side by side in one
+replicated MjModel (a batch), and batches run one after another, so the sweep pays for each
+frequency roughly its own settling and measuring time, not the slowest one's.
+
+Per instance: the command is X_c(t) = R sin(theta_a w(t) sin(omega t)) (gimbal angle through the real
+geometry), w a half-cosine ramp over the first period.  After settling, amplitude and phase come from
+a least-squares fit of [sin, cos, 1, t] over an integer number of periods of the 1 kHz samples
+(single-bin correlation, exact also when the window is not a whole number of samples; the constant
+and trend terms absorb drift of modes slower than the window, such as the integral path of the
+`paper` preset).  Settling rule: at least `settle_periods` periods and at least `settle_min_s`
+seconds, which is 4.6 time constants (99 % decay) of the slowest closed-loop mode faster than the
+measuring window (see `settle_time`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from sim.errors import InputError
+
+DEFAULT_FREQUENCIES = (2.0, 4.0, 6.28, 10.0, 15.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0,
+                       110.0, 120.0, 130.0, 140.0, 150.0, 160.0)  # rad/s
+DENSE_FREQUENCIES = tuple(float(w) for w in range(40, 251))  # rad/s, 1 rad/s steps for resonance work
+CHANNELS = ("x_p", "x_l1", "structural", "open_loop", "open_loop_direct")
+
+
+@dataclass(frozen=True)
+class SweepJob:
+    """A picklable description of a sweep: the same job runs in-process or in worker processes."""
+
+    model: str
+    config: str | None
+    preset: str
+    frequencies_rad_s: tuple[float, ...]
+    amplitude_deg: float = 0.5
+    measure_periods: int = 4
+    settle_periods: int = 2
+    inject: bool = False  # open_loop_direct: sine injected at the plant input instead of the command
+    physics_step_s: float | None = None  # override of the config's physics step
+
+
+@dataclass
+class SweepResult:
+    """Complex responses per channel over omega (rad/s) and run statistics."""
+
+    job: SweepJob
+    omega_rad_s: np.ndarray
+    responses: dict  # channel -> complex ndarray
+    simulated_time_s: float  # sum over instances of their simulated time
+    instance_steps: int  # physics steps the instances needed (each only its own duration)
+    wall_time_s: float
+    valid: dict = field(default_factory=dict)  # channel -> bool (open_loop needs no feedforward / switching)
+
+
+def validate_frequencies(freqs, control_period: float) -> tuple[float, ...]:
+    nyquist = np.pi / control_period
+    out = []
+    for w in freqs:
+        if not np.isfinite(w) or w <= 0:
+            raise InputError(f"sweep frequency: expected a value > 0 rad/s, got {w!r}")
+        if w >= nyquist:
+            raise InputError(f"sweep frequency: expected below the control Nyquist limit pi/h = {nyquist:.1f} rad/s, got {w!r}")
+        out.append(float(w))
+    if len(set(out)) != len(out):
+        raise InputError("sweep frequencies: expected distinct values, got a repeated one")
+    return tuple(out)
+
+
+def instance_duration(omega: float, job: SweepJob, settle_min_s: float) -> tuple[float, float]:
+    """(settle, measure) durations in s for one frequency."""
+    period = 2 * np.pi / omega
+    return max(job.settle_periods * period, settle_min_s), job.measure_periods * period
+
+
+def sine_fit(t: np.ndarray, y: np.ndarray, omega: float) -> complex:
+    """Complex amplitude Y of y ~ Im(Y e^{j omega t}) + c0 + c1 t by least squares (phasor of a sine)."""
+    basis = np.column_stack([np.sin(omega * t), np.cos(omega * t), np.ones_like(t), t - t.mean()])
+    coef, *_ = np.linalg.lstsq(basis, y, rcond=None)
+    return complex(coef[0], coef[1])  # a sin + b cos = Im((a + j b) e^{j w t})
+
+
+def _batches(durations: np.ndarray, spread: float = 2.0) -> list[np.ndarray]:
+    """Group instance indices so that within a batch the longest is at most `spread` x the shortest."""
+    order = np.argsort(-durations, kind="stable")
+    groups, current = [], [order[0]]
+    for i in order[1:]:
+        if durations[current[0]] <= spread * durations[i]:
+            current.append(i)
+        else:
+            groups.append(np.array(current))
+            current = [i]
+    groups.append(np.array(current))
+    return groups
+
+
+def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None) -> SweepResult:
+    """Run the stepped-sine sweep described by `job` (simulated channels)."""
+    from control import build_controller, select_preset
+
+    from sim.cosim import CoSimulation
+    from sim.plant import load_setup
+
+    t0 = time.perf_counter()
+    single = load_setup(job.model, job.config)
+    h = single.config.simulation.control_period
+    freqs = np.array(validate_frequencies(job.frequencies_rad_s, h))
+    arm, stroke = single.plant.arm, single.plant.half_stroke
+    amp_rad = np.radians(job.amplitude_deg)
+    if not (job.amplitude_deg > 0 and arm * np.sin(min(amp_rad, np.pi / 2)) < stroke):
+        raise InputError(f"sweep amplitude: expected 0 < amplitude with R sin(amplitude) inside the "
+                         f"{stroke:.3f} m half-stroke, got {job.amplitude_deg!r} deg")
+    spec = select_preset(single.config.control, job.preset)
+    settle_min = settle_time(single, spec, h)
+    dur = np.array([sum(instance_duration(w, job, settle_min)) for w in freqs])
+    total = float(np.sum(dur))
+    done = 0.0
+    fits = {k: np.zeros(len(freqs), complex) for k in ("x_c", "x_p", "x_l1", "u_before", "u_after", "inject")}
+    dt_phys = job.physics_step_s or single.config.simulation.physics_step
+    steps = 0
+    for idx in _batches(dur):
+        setup = load_setup(job.model, job.config, n=len(idx))
+        setup.plant.model.opt.timestep = dt_phys
+        ctl = build_controller(spec, n_instances=len(idx), dt=h)
+        sim = CoSimulation(setup.plant, setup.hydraulics, ctl, spec.open_loop_gain_rad_s, h)
+        w = freqs[idx]
+        ramp_t = 2 * np.pi / w
+
+        def ramp(t):
+            return np.where(t < ramp_t, 0.5 - 0.5 * np.cos(np.pi * np.minimum(t / ramp_t, 1.0)), 1.0)
+
+        if job.inject:
+            # Command zero; a current sine injected after the controller (plant input).
+            i_amp = amp_rad * arm * sim.current_per_metre  # the current the command amplitude would ask for
+            command = lambda t: np.zeros(len(idx))  # noqa: E731
+            sim.injection = lambda t: i_amp * ramp(t) * np.sin(w * t)
+        else:
+            command = lambda t: arm * np.sin(amp_rad * ramp(t) * np.sin(w * t))  # noqa: E731
+        batch_T = float(dur[idx].max())
+
+        def on_cycle(k, n, base=done, span=batch_T * len(idx)):
+            if progress is not None and k % 100 == 0:
+                progress(min((base + span * k / n) / total, 1.0) if False else min((base + float(np.sum(np.minimum(dur[idx], k * h)))) / total, 1.0))
+
+        ts = sim.run(command, batch_T, on_cycle=on_cycle if progress else None)
+        steps += int(np.sum(np.round(dur[idx] / dt_phys)))
+        for j, i in enumerate(idx):
+            settle, measure = instance_duration(freqs[i], job, settle_min)
+            sel = (ts.time >= settle - 1e-9) & (ts.time < settle + measure - 1e-9)
+            tt = ts.time[sel]
+            fits["x_c"][i] = sine_fit(tt, ts["x_c"][sel, j], freqs[i])
+            fits["x_p"][i] = sine_fit(tt, ts["x_p"][sel, j], freqs[i])
+            fits["x_l1"][i] = sine_fit(tt, ts["x_l1"][sel, j], freqs[i])
+            if job.inject:
+                fits["u_before"][i] = sine_fit(tt, ts["current_controller"][sel, j], freqs[i])
+                fits["u_after"][i] = sine_fit(tt, ts["current"][sel, j], freqs[i])
+        done += float(np.sum(dur[idx]))
+        if progress is not None:
+            progress(min(done / total, 1.0))
+    responses, valid = {}, {}
+    if job.inject:
+        responses["open_loop_direct"] = -fits["u_before"] / fits["u_after"]
+        valid["open_loop_direct"] = True
+    else:
+        responses["x_p"] = fits["x_p"] / fits["x_c"]
+        responses["x_l1"] = fits["x_l1"] / fits["x_c"]
+        responses["structural"] = fits["x_l1"] / fits["x_p"]
+        c = responses["x_p"]
+        responses["open_loop"] = c / (1.0 - c)  # Eq. 29-32
+        for k in ("x_p", "x_l1", "structural"):
+            valid[k] = True
+        valid["open_loop"] = open_loop_valid(spec)
+    return SweepResult(job, freqs, responses, total, steps, time.perf_counter() - t0, valid)
+
+
+def open_loop_valid(spec) -> bool:
+    """Eq. 30 opens the loop from X_p/X_c only with pure error feedback: no feedforward, no gain switching."""
+    from control import ProportionalController  # noqa: F401
+
+    if spec.kind == "proportional":
+        return True
+    pid = spec.pid
+    return spec.feedforward is None and spec.dpf is None and getattr(pid, "f_k", 1.0) == 1.0
+
+
+def settle_time(setup, spec, h: float, window_s: float = 0.1) -> float:
+    """Settling time, s: 4.6 time constants (99 % decay) of the slowest closed-loop mode whose time
+    constant is shorter than the shortest measuring window (slower ones are absorbed by the fit's
+    constant and trend terms), and never less than 0.2 s."""
+    from sim.linear_loop import closed_loop_poles
+
+    z = closed_loop_poles(setup, spec, h)
+    sigma = -np.log(np.abs(z)) / h  # continuous-equivalent decay rates, 1/s
+    fast = sigma[sigma > 1.0 / window_s]
+    return float(max(0.2, 4.6 / fast.min() if len(fast) else 0.2))

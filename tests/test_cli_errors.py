@@ -1,0 +1,105 @@
+"""Bad input: one clear error line, exit code 2, no traceback, no output file."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+DEFAULT_CONFIG = (REPO / "configs" / "default.toml").read_text()
+MODEL = (REPO / "models" / "engine_gimbal.xml").read_text()
+
+
+def gimbal(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "sim.cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd or REPO, timeout=120)
+
+
+def _assert_bad_input(r, *fragments):
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr  # one line, so no traceback either
+    assert "Traceback" not in r.stderr
+    for f in fragments:
+        assert f in lines[0], lines[0]
+    assert r.stdout == ""
+
+
+def _config(tmp_path, old, new):
+    assert old in DEFAULT_CONFIG
+    p = tmp_path / "bad.toml"
+    p.write_text(DEFAULT_CONFIG.replace(old, new, 1))
+    return p
+
+
+def test_unknown_config_key(tmp_path):
+    p = _config(tmp_path, "[hydraulics]\n", "[hydraulics]\nbulk_modulus_gpa = 1.0\n")
+    _assert_bad_input(gimbal("linearize", "--config", p), "unknown key", "bulk_modulus_gpa")
+
+
+def test_non_positive_bulk_modulus(tmp_path):
+    p = _config(tmp_path, "bulk_modulus_pa = 1.0e9", "bulk_modulus_pa = -1.0e9")
+    _assert_bad_input(gimbal("linearize", "--config", p), "bulk_modulus_pa", "> 0", "-1000000000.0")
+
+
+def test_non_positive_piston_area(tmp_path):
+    p = _config(tmp_path, "piston_area_m2 = 4.398e-3", "piston_area_m2 = 0.0")
+    _assert_bad_input(gimbal("linearize", "--config", p), "piston_area_m2", "> 0")
+
+
+def test_malformed_config(tmp_path):
+    p = tmp_path / "broken.toml"
+    p.write_text("[simulation\nphysics_step_s = 1e-4\n")
+    _assert_bad_input(gimbal("linearize", "--config", p), "valid TOML")
+
+
+def test_control_period_not_whole_number_of_steps(tmp_path):
+    p = _config(tmp_path, "physics_step_s = 1.0e-4", "physics_step_s = 3.0e-4")
+    _assert_bad_input(gimbal("linearize", "--config", p), "whole number of physics steps")
+
+
+def test_missing_config(tmp_path):
+    _assert_bad_input(gimbal("linearize", "--config", tmp_path / "nope.toml"), "no such file")
+
+
+def test_missing_model(tmp_path):
+    _assert_bad_input(gimbal("linearize", "--model", tmp_path / "nope.xml"), "expected an MJCF file", "no such file")
+
+
+def test_malformed_model(tmp_path):
+    p = tmp_path / "broken.xml"
+    p.write_text(MODEL.replace("</worldbody>", "", 1))
+    _assert_bad_input(gimbal("linearize", "--model", p), "expected valid MJCF")
+
+
+@pytest.mark.parametrize("old, new, what", [
+    ('name="rod_slide"', 'name="rod_joint"', "rod_slide"),
+    ('<spatial name="rod_end"', '<spatial name="rod_link"', "rod_end"),
+    ('<motor name="piston"', '<motor name="ram"', "piston"),
+    ('<numeric name="arm_m"', '<numeric name="arm"', "arm_m"),
+    ('<numeric name="hydraulics_dead_volume_m3"', '<numeric name="dead_volume"', "hydraulics_dead_volume_m3"),
+])
+def test_model_missing_required_element(tmp_path, old, new, what):
+    assert old in MODEL
+    p = tmp_path / "renamed.xml"
+    p.write_text(MODEL.replace(old, new, 1))
+    _assert_bad_input(gimbal("linearize", "--model", p), what)
+
+
+def test_unknown_option():
+    _assert_bad_input(gimbal("linearize", "--frobnicate"), "unrecognized arguments")
+
+
+def test_linearize_json_keys():
+    import json
+
+    r = gimbal("linearize", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    for key in ("structural_poles", "structural_zeros", "composite_poles", "real_poles",
+                "total_inertia_kg_m2", "arm_m", "hydraulic_natural_frequency_rad_s"):
+        assert key in out
+    for key in ("structural_poles", "structural_zeros", "composite_poles", "real_poles"):
+        w = [m["omega_rad_s"] for m in out[key]]
+        assert w == sorted(w) and all(0 <= x <= 400 for x in w)
