@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from sim.errors import InputError
+
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
@@ -74,6 +76,77 @@ def cmd_calibrate(args) -> int:
     return EXIT_OK if ok else EXIT_CHECK_FAILED
 
 
+def _progress_bar(label: str):
+    """A progress callback drawing a bar on stderr when it is a terminal; silent otherwise."""
+    if not sys.stderr.isatty():
+        return None
+
+    def show(fraction: float) -> None:
+        n = int(30 * fraction)
+        sys.stderr.write(f"\r{label} [{'#' * n}{'.' * (30 - n)}] {100 * fraction:5.1f} %")
+        if fraction >= 1.0:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return show
+
+
+def _frequencies(args) -> tuple[float, ...]:
+    from sim.sweep import DEFAULT_FREQUENCIES, DENSE_FREQUENCIES
+
+    if args.dense:
+        return DENSE_FREQUENCIES
+    if args.frequencies is None:
+        return DEFAULT_FREQUENCIES
+    try:
+        return tuple(float(x) for x in args.frequencies.split(",") if x.strip())
+    except ValueError:
+        raise InputError(f"--frequencies: expected comma-separated numbers in rad/s, got {args.frequencies!r}") from None
+
+
+def cmd_sweep(args) -> int:
+    import json
+    import platform
+    import time as _time
+
+    import mujoco
+    import numpy as np
+    import scipy
+
+    from sim.bodeplot import bode_plot
+    from sim.frf import FrequencyResponse, sweep_csv_text
+    from sim.io import dumps, write_atomic
+    from sim.sweep import run_sweep, sweep_job, sweep_rows
+
+    job = sweep_job(args.model, args.config, args.controller, _frequencies(args), args.amplitude_deg)
+    out = Path(args.out) if args.out else Path("runs") / _time.strftime("sweep-%Y%m%d-%H%M%S")
+    if out.exists() and any(out.iterdir()):
+        raise InputError(f"--out: expected a new or empty folder, got {out} with files in it")
+    bar = _progress_bar("sweep")
+    result = run_sweep(job, progress=bar)
+    direct = run_sweep(job.with_injection(), progress=_progress_bar("loop gain"))
+    rows = sweep_rows(result, direct)
+    csv_text = sweep_csv_text(rows)
+    run = {
+        "model": job.model, "config": job.config, "preset": job.preset, "amplitude_deg": job.amplitude_deg,
+        "frequencies_rad_s": list(job.frequencies_rad_s), "measure_periods": job.measure_periods,
+        "settle_periods": job.settle_periods, "channels_valid": {**result.valid, **direct.valid},
+        "wall_time_s": result.wall_time_s + direct.wall_time_s,
+        "simulated_time_s": result.simulated_time_s + direct.simulated_time_s,
+        "instance_steps": result.instance_steps + direct.instance_steps,
+        "versions": {"python": platform.python_version(), "mujoco": mujoco.__version__, "numpy": np.__version__,
+                     "scipy": scipy.__version__},
+        "data": "synthetic: produced by the simulator, not measured",
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    write_atomic(out / "frequency_response.csv", csv_text)
+    write_atomic(out / "run.json", dumps(run))
+    bode_plot(rows, out / "bode.png", title=f"{Path(job.model).name}, preset {job.preset}, {job.amplitude_deg} deg (synthetic)")
+    print(f"wrote {out}/frequency_response.csv, run.json, bode.png  ({run['wall_time_s']:.1f} s wall, "
+          f"{run['simulated_time_s']:.1f} s simulated)")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="gimbal", description="Engine-gimbal thrust-vector-control actuator simulator (SI units inside).",
                 epilog="Exit codes: 0 success, 1 a check failed, 2 bad input.")
@@ -94,19 +167,33 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--order", choices=("4", "6", "both"), default="both", help="which model (default: both)")
     cal.add_argument("--write", action="store_true", help="write models/engine_gimbal.xml / engine_gimbal_4th.xml")
     cal.set_defaults(func=cmd_calibrate)
+
+    sw = sub.add_parser("sweep", parents=[common], help="stepped-sine frequency response (simulated and linearized)",
+                        description="Stepped-sine sweep of the co-simulation: every frequency side by side as "
+                                    "lockstep instances; writes frequency_response.csv, run.json and bode.png.")
+    sw.add_argument("--model", type=Path, default=None, help="MJCF model (default: models/engine_gimbal.xml)")
+    sw.add_argument("--controller", default=None, help="controller preset (default: [control] preset of the config)")
+    grid = sw.add_mutually_exclusive_group()
+    grid.add_argument("--frequencies", default=None, help="comma-separated list, rad/s (default: 2 ... 160, 20 points)")
+    grid.add_argument("--dense", action="store_true", help="40-250 rad/s at 1 rad/s, for resonance work")
+    sw.add_argument("--amplitude-deg", type=float, default=0.5, help="command amplitude as gimbal angle, deg (default 0.5)")
+    sw.add_argument("--out", type=Path, default=None, help="output folder (default: runs/sweep-<date>-<time>)")
+    sw.set_defaults(func=cmd_sweep)
+
+    from sim.compare import add_compare_parser
+
+    add_compare_parser(sub)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sim.errors import InputError
+    from control import ControlError
+    from hydraulics import HydraulicParamsError
 
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except InputError as exc:
-        print(f"gimbal {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except ValueError as exc:  # domain errors of hydraulics/ and control/ are ValueErrors too
+    except (InputError, ControlError, HydraulicParamsError) as exc:  # bad input, from any package
         print(f"gimbal {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

@@ -22,7 +22,8 @@ import mujoco
 import numpy as np
 
 from hydraulics import (HydraulicInputs, HydraulicParams, HydraulicState, Stepper, holding_state,
-                        null_point_coefficients, rest_state, rod_force)
+                        rest_state, rod_force)
+from sim.linear_loop import current_per_metre
 from sim.model import Plant
 from sim.plant import static_rod_force
 
@@ -32,7 +33,8 @@ SIGNALS = {
     "x_p": "rod position X_p (in-rod sensor, from mid-stroke), m",
     "x_l1": "R times the measured body's pitch, m",
     "gimbal_angle": "pitch of the measured body, rad",
-    "current": "valve current, A",
+    "current": "valve current into the coil, A",
+    "current_controller": "valve current asked by the controller (before any injection), A",
     "spool": "spool opening, -1..1",
     "p_a": "chamber A pressure, Pa",
     "p_b": "chamber B pressure, Pa",
@@ -124,8 +126,8 @@ class CoSimulation:
         self.dt, self.h = dt, control_period
         self.supply = supply or ConstantSupply(hyd.supply_pressure)
         self.stepper = Stepper(hyd, dt)
-        k_qi = null_point_coefficients(hyd).flow_gain_per_current
-        self.current_per_metre = open_loop_gain * hyd.piston_area / k_qi  # i = v K_o A_p / K_qi, A/m
+        self.current_per_metre = current_per_metre(hyd, open_loop_gain)  # i = v K_o A_p / K_qi, A/m
+        self.injection: Callable[[float], np.ndarray] | None = None  # current added at the plant input, A
         self.data = mujoco.MjData(model)
         self._rod_q = np.array([e.rod_qpos for e in plant.engines])
         self._rod_v = np.array([e.rod_dof for e in plant.engines])
@@ -144,6 +146,7 @@ class CoSimulation:
         else:  # unpowered start (supply ramp): pressures at rest of whatever supply there is
             self.hstate = rest_state(self.hyd, self.n, p_s0)
         self.current = np.zeros(self.n)
+        self.current_controller = np.zeros(self.n)
         self.time = 0.0
         self.controller.reset()
 
@@ -177,7 +180,8 @@ class CoSimulation:
             p_s_arr = np.full(n, p_s)
             x_c = np.broadcast_to(np.asarray(command(t_cycle), float), (n,))
             v = self.controller.step(x_c, x_p, self.hstate.p_a - self.hstate.p_b, p_s_arr)
-            self.current = np.asarray(v, float) * self.current_per_metre
+            self.current_controller = np.asarray(v, float) * self.current_per_metre
+            self.current = self.current_controller if self.injection is None else self.current_controller + self.injection(t_cycle)
             if not record_every_step:
                 row = self._record(rec, times, row, x_c, p_s_arr)
             for _ in range(self.substeps):
@@ -208,6 +212,7 @@ class CoSimulation:
         rec["x_l1"][row] = self.plant.arm * pitch
         rec["gimbal_angle"][row] = pitch
         rec["current"][row] = self.current
+        rec["current_controller"][row] = self.current_controller
         rec["spool"][row] = self.hstate.spool
         rec["p_a"][row] = self.hstate.p_a
         rec["p_b"][row] = self.hstate.p_b

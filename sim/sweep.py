@@ -9,15 +9,14 @@ geometry), w a half-cosine ramp over the first period.  After settling, amplitud
 a least-squares fit of [sin, cos, 1, t] over an integer number of periods of the 1 kHz samples
 (single-bin correlation, exact also when the window is not a whole number of samples; the constant
 and trend terms absorb drift of modes slower than the window, such as the integral path of the
-`paper` preset).  Settling rule: at least `settle_periods` periods and at least `settle_min_s`
-seconds, which is 4.6 time constants (99 % decay) of the slowest closed-loop mode faster than the
-measuring window (see `settle_time`).
+`paper` preset).  Settling rule: at least `settle_periods` periods and at least the time in which
+every oscillating closed-loop mode of the linearized loop has decayed to 0.5 % (see `settle_time`).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -45,6 +44,23 @@ class SweepJob:
     inject: bool = False  # open_loop_direct: sine injected at the plant input instead of the command
     physics_step_s: float | None = None  # override of the config's physics step
 
+    def with_injection(self) -> "SweepJob":
+        """The companion job that measures the loop gain at the plant input (open_loop_direct)."""
+        return replace(self, inject=True)
+
+
+def sweep_job(model=None, config=None, preset=None, frequencies=DEFAULT_FREQUENCIES, amplitude_deg=0.5) -> SweepJob:
+    """A job with the defaults filled in (default model, the config's default preset); validates early."""
+    from control import select_preset
+
+    from sim.config import DEFAULT_MODEL, load_config
+
+    cfg = load_config(config)
+    spec = select_preset(cfg.control, preset)
+    validate_frequencies(frequencies, cfg.simulation.control_period)
+    return SweepJob(str(DEFAULT_MODEL if model is None else model), None if config is None else str(config),
+                    spec.name, tuple(float(w) for w in frequencies), float(amplitude_deg))
+
 
 @dataclass
 class SweepResult:
@@ -57,6 +73,20 @@ class SweepResult:
     instance_steps: int  # physics steps the instances needed (each only its own duration)
     wall_time_s: float
     valid: dict = field(default_factory=dict)  # channel -> bool (open_loop needs no feedforward / switching)
+    linearized: dict = field(default_factory=dict)  # channel -> complex ndarray, from sim.linear_loop
+
+
+def sweep_rows(*results: SweepResult) -> list:
+    """FrequencyResponse rows (simulated and linearized) of every channel in the results."""
+    from sim.frf import FrequencyResponse
+
+    rows = []
+    for r in results:
+        for ch in CHANNELS:
+            if ch in r.responses:
+                rows.append(FrequencyResponse.from_complex(r.omega_rad_s, r.responses[ch], ch, "simulated"))
+                rows.append(FrequencyResponse.from_complex(r.omega_rad_s, r.linearized[ch], ch, "linearized"))
+    return rows
 
 
 def validate_frequencies(freqs, control_period: float) -> tuple[float, ...]:
@@ -109,6 +139,8 @@ def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None) ->
 
     t0 = time.perf_counter()
     single = load_setup(job.model, job.config)
+    if job.physics_step_s is not None:
+        single.plant.model.opt.timestep = job.physics_step_s
     h = single.config.simulation.control_period
     freqs = np.array(validate_frequencies(job.frequencies_rad_s, h))
     arm, stroke = single.plant.arm, single.plant.half_stroke
@@ -144,9 +176,9 @@ def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None) ->
             command = lambda t: arm * np.sin(amp_rad * ramp(t) * np.sin(w * t))  # noqa: E731
         batch_T = float(dur[idx].max())
 
-        def on_cycle(k, n, base=done, span=batch_T * len(idx)):
-            if progress is not None and k % 100 == 0:
-                progress(min((base + span * k / n) / total, 1.0) if False else min((base + float(np.sum(np.minimum(dur[idx], k * h)))) / total, 1.0))
+        def on_cycle(k, n, base=done, d=dur[idx]):
+            if k % 200 == 0:
+                progress(min((base + float(np.sum(np.minimum(d, k * h)))) / total, 1.0))
 
         ts = sim.run(command, batch_T, on_cycle=on_cycle if progress else None)
         steps += int(np.sum(np.round(dur[idx] / dt_phys)))
@@ -163,6 +195,9 @@ def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None) ->
         done += float(np.sum(dur[idx]))
         if progress is not None:
             progress(min(done / total, 1.0))
+    from sim.linear_loop import linear_channels
+
+    lin = linear_channels(single, spec, h, freqs, inner_band=True)  # small-signal: inside the e_n band
     responses, valid = {}, {}
     if job.inject:
         responses["open_loop_direct"] = -fits["u_before"] / fits["u_after"]
@@ -176,7 +211,8 @@ def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None) ->
         for k in ("x_p", "x_l1", "structural"):
             valid[k] = True
         valid["open_loop"] = open_loop_valid(spec)
-    return SweepResult(job, freqs, responses, total, steps, time.perf_counter() - t0, valid)
+    linearized = {k: lin[k] for k in responses}
+    return SweepResult(job, freqs, responses, total, steps, time.perf_counter() - t0, valid, linearized)
 
 
 def open_loop_valid(spec) -> bool:
@@ -189,13 +225,15 @@ def open_loop_valid(spec) -> bool:
     return spec.feedforward is None and spec.dpf is None and getattr(pid, "f_k", 1.0) == 1.0
 
 
-def settle_time(setup, spec, h: float, window_s: float = 0.1) -> float:
-    """Settling time, s: 4.6 time constants (99 % decay) of the slowest closed-loop mode whose time
-    constant is shorter than the shortest measuring window (slower ones are absorbed by the fit's
-    constant and trend terms), and never less than 0.2 s."""
+def settle_time(setup, spec, h: float, window_s: float = 0.1, residual: float = 0.005) -> float:
+    """Settling time, s: every closed-loop mode decays to `residual` (0.5 %, i.e. 0.04 dB) of its start,
+    5.3 time constants, except non-oscillating modes slower than the measuring window, whose drift the
+    fit's constant and trend terms absorb (the integral path of `paper`).  Never less than 0.2 s."""
     from sim.linear_loop import closed_loop_poles
 
     z = closed_loop_poles(setup, spec, h)
-    sigma = -np.log(np.abs(z)) / h  # continuous-equivalent decay rates, 1/s
-    fast = sigma[sigma > 1.0 / window_s]
-    return float(max(0.2, 4.6 / fast.min() if len(fast) else 0.2))
+    sigma = -np.log(np.abs(z)) / h  # decay rates, 1/s
+    omega_d = np.abs(np.angle(z)) / h  # oscillation frequencies, rad/s
+    drift = (omega_d < 1e-6) & (sigma < 1.0 / window_s)
+    rates = sigma[~drift]
+    return float(max(0.2, np.log(1.0 / residual) / rates.min() if len(rates) else 0.2))

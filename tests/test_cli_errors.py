@@ -103,3 +103,32 @@ def test_linearize_json_keys():
     for key in ("structural_poles", "structural_zeros", "composite_poles", "real_poles"):
         w = [m["omega_rad_s"] for m in out[key]]
         assert w == sorted(w) and all(0 <= x <= 400 for x in w)
+
+
+@pytest.mark.parametrize("args, what", [
+    (("--controller", "nope"), "nope"),
+    (("--frequencies", "0,10"), "> 0 rad/s"),
+    (("--frequencies", "10,5000"), "Nyquist"),
+    (("--frequencies", "10,abc"), "comma-separated"),
+    (("--amplitude-deg", "12", "--frequencies", "10,20"), "half-stroke"),
+])
+def test_sweep_bad_input(tmp_path, args, what):
+    out = tmp_path / "run"
+    _assert_bad_input(gimbal("sweep", *args, "--out", out), what)
+    assert not out.exists()  # nothing half-written
+
+
+def test_notch_with_non_positive_damping(tmp_path):
+    p = _config(tmp_path, "zeta_n = 0.03", "zeta_n = -0.03")
+    _assert_bad_input(gimbal("sweep", "--config", p, "--frequencies", "10,20", "--out", tmp_path / "r"), "zeta_n")
+
+
+def test_notch_with_non_positive_frequency(tmp_path):
+    p = _config(tmp_path, "omega_n_rad_s = 67.0", "omega_n_rad_s = 0.0")
+    _assert_bad_input(gimbal("sweep", "--config", p, "--frequencies", "10,20", "--out", tmp_path / "r"), "omega_n")
+
+
+def test_compare_missing_columns(tmp_path):
+    bad = tmp_path / "m.csv"
+    bad.write_text("omega_rad_s,gain\n10,0\n20,0\n")  # synthetic
+    _assert_bad_input(gimbal("compare", "--measured", bad, "--simulated", bad), "amplitude_db")

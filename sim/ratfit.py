@@ -1,0 +1,414 @@
+"""Rational fit of frequency-response data as cascaded second-order factors, and amplitude extrema.
+
+The model (s = j omega, omega in rad/s)::
+
+    H(s) = K * prod_zeros q(s; wz, zz) / prod_poles q(s; wp, zp) * [1/s] * [1/(s/w1 + 1)]
+    q(s; w, zeta) = s^2/w^2 + 2 zeta s/w + 1
+
+The bracketed factors are known in advance (the rod loop's integrator and a first-order servo-valve
+at w1 rad/s) and are not fitted.  Resonance frequencies are the w of the fitted factors; they are not
+where the amplitude peaks (see `amplitude_extrema`), which is why resonance checks fit a model.
+
+Method: a linear estimate (Sanathanan-Koerner iterations on the unknown polynomials after dividing
+out the known factors, frequency scaled for conditioning), then nonlinear least squares on the
+complex log error log(H_model/H_data) -- real part: log-amplitude error in nepers, imaginary part:
+phase error in rad -- in the parameters (log wz, zz, log wp, zp, log |K|); the sign of K is held at
+that of the starting point.  Poles are kept stable (zeta > 0); every |zeta| <= ZETA_MAX.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from sim.errors import InputError
+
+NEPER_DB = 20.0 / math.log(10.0)  # dB per neper (8.686)
+ZETA_MAX = 5.0  # upper bound on any fitted damping ratio (a factor that damped is two real roots)
+ZETA_MIN_POLE = 1e-6  # fitted poles stay stable
+_SK_ITERATIONS = 30
+
+
+@dataclass(frozen=True)
+class RationalFit:
+    """Result of `fit_rational` / `fit_amplitude_only`.
+
+    poles, zeros: tuples of (omega_rad_s, zeta), sorted by omega.  gain: K (the DC gain of the fitted
+    factors; with a known integrator it is in rad/s, like K_o).  residual_rms: root mean square
+    over the points of |log(H_model/H_data)| (nepers and rad; amplitude-only fits: of the log-amplitude
+    error, nepers; 1 Np = 8.686 dB).  pole_sigma, zero_sigma, gain_sigma: standard uncertainties
+    ((sigma_omega_rad_s, sigma_zeta) per factor) from (J^T J)^-1 scaled by the residual variance, J the
+    Jacobian at the solution; NaN when there are no more residuals than parameters.
+    """
+
+    poles: tuple[tuple[float, float], ...]
+    zeros: tuple[tuple[float, float], ...]
+    gain: float
+    residual_rms: float
+    pole_sigma: tuple[tuple[float, float], ...]
+    zero_sigma: tuple[tuple[float, float], ...]
+    gain_sigma: float
+    known_integrator: bool = False
+    known_first_order_rad_s: float | None = None
+
+    def response(self, omega_rad_s) -> np.ndarray:
+        """Complex response of the fitted model, known factors included, at omega (rad/s)."""
+        w = np.asarray(omega_rad_s, dtype=float)
+        return _model(1j * w, self.zeros, self.poles, self.gain) * _known(1j * w, self.known_integrator,
+                                                                        self.known_first_order_rad_s)
+
+
+@dataclass(frozen=True)
+class Extrema:
+    """Interior local extrema of an amplitude curve: tuples of (omega_rad_s, amplitude_db)."""
+
+    maxima: tuple[tuple[float, float], ...]
+    minima: tuple[tuple[float, float], ...]
+
+
+# ---- model ---------------------------------------------------------------------------------------
+
+def _q(s, w, zeta):
+    return s * s / (w * w) + 2.0 * zeta * s / w + 1.0
+
+
+def _model(s, zeros, poles, gain):
+    h = np.full(np.shape(s), complex(gain))
+    for w, z in zeros:
+        h = h * _q(s, w, z)
+    for w, z in poles:
+        h = h / _q(s, w, z)
+    return h
+
+
+def _known(s, integrator: bool, w1: float | None):
+    k = np.ones(np.shape(s), dtype=complex)
+    if integrator:
+        k = k / s
+    if w1 is not None:
+        k = k / (s / w1 + 1.0)
+    return k
+
+
+def _unpack(x, nz, npole):
+    zeros = [(math.exp(x[2 * i]), x[2 * i + 1]) for i in range(nz)]
+    poles = [(math.exp(x[2 * (nz + i)]), x[2 * (nz + i) + 1]) for i in range(npole)]
+    return zeros, poles, math.exp(x[-1])
+
+
+def _log_model_and_jac(x, s, nz, npole):
+    """log H_model (without known factors) and its derivative in each parameter, shape (N, n)."""
+    zeros, poles, gain = _unpack(x, nz, npole)
+    logh = np.full(s.shape, math.log(gain), dtype=complex)
+    jac = np.empty((s.size, x.size), dtype=complex)
+    for k, ((w, z), sign) in enumerate([(f, 1.0) for f in zeros] + [(f, -1.0) for f in poles]):
+        q = _q(s, w, z)
+        logh += sign * np.log(q)
+        jac[:, 2 * k] = sign * (-2.0 * z * s / w - 2.0 * s * s / (w * w)) / q  # d/d(log w)
+        jac[:, 2 * k + 1] = sign * (2.0 * s / w) / q  # d/d(zeta)
+    jac[:, -1] = 1.0  # d/d(log K)
+    return logh, jac
+
+
+# ---- validation ----------------------------------------------------------------------------------
+
+def _check_inputs(omega, values, what, dtype, n_params, weights, w1):
+    try:
+        omega = np.asarray(omega, dtype=float)
+        values = np.asarray(values, dtype=dtype)
+    except (TypeError, ValueError):
+        raise InputError(f"omega_rad_s and {what} must be arrays of numbers") from None
+    if omega.ndim != 1 or values.shape != omega.shape:
+        raise InputError(f"omega_rad_s and {what} must be 1-D arrays of one length, got shapes "
+                         f"{omega.shape} and {values.shape}")
+    if not np.all(np.isfinite(omega)) or not np.all(np.isfinite(values)):
+        raise InputError(f"omega_rad_s and {what} must be finite, got NaN or inf at index "
+                         f"{int(np.flatnonzero(~(np.isfinite(omega) & np.isfinite(values)))[0])}")
+    if omega.size < n_params:
+        raise InputError(f"the fit has {n_params} parameters and needs at least that many data points, "
+                         f"got {omega.size}")
+    if omega[0] <= 0.0:
+        raise InputError(f"omega_rad_s must be > 0, got {omega[0]:g}")
+    if np.any(np.diff(omega) <= 0.0):
+        i = int(np.flatnonzero(np.diff(omega) <= 0.0)[0])
+        raise InputError(f"omega_rad_s must increase strictly, got {omega[i + 1]:g} after {omega[i]:g} "
+                         f"(index {i + 1})")
+    if w1 is not None and not (math.isfinite(w1) and w1 > 0.0):
+        raise InputError(f"known_first_order_rad_s must be a finite number > 0 rad/s, got {w1!r}")
+    if weights is None:
+        weights = np.ones_like(omega)
+    else:
+        weights = np.asarray(weights, dtype=float)
+        if weights.shape != omega.shape or not np.all(np.isfinite(weights)) or np.any(weights < 0.0):
+            raise InputError(f"weights must be finite, >= 0 and of shape {omega.shape}, got shape "
+                             f"{weights.shape}")
+        if np.count_nonzero(weights) < n_params:
+            raise InputError(f"weights must be > 0 at >= {n_params} points, got {np.count_nonzero(weights)}")
+    return omega, values, weights
+
+
+def _check_orders(n_pole_pairs, n_zero_pairs):
+    for name, n in (("n_pole_pairs", n_pole_pairs), ("n_zero_pairs", n_zero_pairs)):
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+            raise InputError(f"{name} must be an integer >= 0, got {n!r}")
+    return int(n_pole_pairs), int(n_zero_pairs)
+
+
+def _initial_estimate(initial, npole, nz):
+    """(zeros, poles, gain) from `initial`: a RationalFit or (poles, zeros, gain) of (omega_rad_s, zeta) pairs."""
+    if isinstance(initial, RationalFit):
+        poles, zeros, gain = initial.poles, initial.zeros, initial.gain
+    else:
+        try:
+            poles, zeros, gain = initial
+        except (TypeError, ValueError):
+            raise InputError("initial must be (poles, zeros, gain) or a RationalFit, got "
+                             f"{type(initial).__name__}") from None
+    poles, zeros = [tuple(map(float, p)) for p in poles], [tuple(map(float, z)) for z in zeros]
+    if len(poles) != npole or len(zeros) != nz:
+        raise InputError(f"initial must hold {npole} poles and {nz} zeros, got {len(poles)} and {len(zeros)}")
+    if any(not w > 0.0 for w, _ in poles + zeros) or not (math.isfinite(gain) and gain != 0.0):
+        raise InputError(f"initial omegas must be > 0 rad/s and the gain finite and non-zero, got poles {poles}, "
+                         f"zeros {zeros}, gain {gain!r}")
+    return zeros, poles, float(gain)
+
+
+def _pack(zeros, poles, gain):
+    return np.array([v for w, z in list(zeros) + list(poles) for v in (math.log(w), z)] + [math.log(abs(gain))])
+
+
+# ---- linear estimates ----------------------------------------------------------------------------
+
+def _pairs_from_roots(roots, degree):
+    """Group the roots of a real polynomial into quadratic factors; returns [(p, S)] with p the product
+    and S the sum of each pair, or None if they do not pair up into `degree` roots."""
+    if roots.size != degree:
+        return None
+    tol = 1e-7 * np.maximum(np.abs(roots), 1e-300)
+    upper = sorted(r for r, t in zip(roots, tol) if r.imag > t)
+    real = sorted(r.real for r, t in zip(roots, tol) if abs(r.imag) <= t)
+    if len(real) % 2 or 2 * len(upper) + len(real) != degree:
+        return None
+    pairs = [(abs(r) ** 2, 2.0 * r.real) for r in upper]
+    pairs += [(real[i] * real[i + 1], real[i] + real[i + 1]) for i in range(0, len(real), 2)]
+    return pairs
+
+
+def _sk_fit(x, h, n_num, n_den, weights, iterations=_SK_ITERATIONS):
+    """Sanathanan-Koerner: h ~ N(x)/D(x), D(0) = 1, x a (scaled) complex or real variable.
+
+    Returns the coefficient arrays (ascending powers) of N and D, or None if the solve fails.
+    """
+    d = np.zeros(n_den + 1)
+    d[0] = 1.0
+    vn = np.vander(x, n_num + 1, increasing=True)
+    vd = np.vander(x, n_den + 1, increasing=True)[:, 1:]
+    for _ in range(iterations):
+        scale = weights / np.abs(vd @ d[1:] + 1.0)
+        a = np.hstack([vn, -h[:, None] * vd]) * scale[:, None]
+        b = h * scale
+        if np.iscomplexobj(a):
+            a, b = np.vstack([a.real, a.imag]), np.concatenate([b.real, b.imag])
+        norms = np.linalg.norm(a, axis=0)
+        if not np.all(np.isfinite(a)) or np.any(norms == 0.0):
+            return None
+        sol = np.linalg.lstsq(a / norms, b, rcond=None)[0] / norms
+        d = np.concatenate([[1.0], sol[n_num + 1:]])
+        n = sol[:n_num + 1]
+    return n, d
+
+
+def _linear_estimate_complex(omega, hd, nz, npole, weights):
+    w0 = math.sqrt(omega[0] * omega[-1])
+    fit = _sk_fit(1j * omega / w0, hd, 2 * nz, 2 * npole, weights)
+    if fit is None:
+        return None
+    n, d = fit
+    out = []
+    for coeffs, count in ((n, nz), (d, npole)):
+        pairs = _pairs_from_roots(np.roots(coeffs[::-1]) * w0, 2 * count) if count else []
+        if pairs is None or any(p <= 0.0 for p, _ in pairs):
+            return None
+        out.append([(math.sqrt(p), -sum_ / (2.0 * math.sqrt(p))) for p, sum_ in pairs])
+    return (out[0], out[1], float(n[0].real)) if n[0].real != 0.0 else None
+
+
+def _linear_estimate_power(omega, power, nz, npole, weights):
+    """Fit |H|^2 as a rational function of x = omega^2; each quadratic factor gives a pair of roots in x
+    with product w^4 and sum w^2 (2 - 4 zeta^2)."""
+    w0 = math.sqrt(omega[0] * omega[-1])
+    fit = _sk_fit((omega / w0) ** 2, power, 2 * nz, 2 * npole, weights)
+    if fit is None:
+        return None
+    n, d = fit
+    out = []
+    for coeffs, count in ((n, nz), (d, npole)):
+        pairs = _pairs_from_roots(np.roots(coeffs[::-1]).astype(complex) * w0 ** 2, 2 * count) if count else []
+        if pairs is None or any(p <= 0.0 for p, _ in pairs):
+            return None
+        factors = []
+        for p, sum_ in pairs:
+            w2 = math.sqrt(p)
+            factors.append((math.sqrt(w2), math.sqrt(max(0.0, 1.0 - sum_ / (2.0 * w2)) / 2.0)))
+        out.append(factors)
+    return (out[0], out[1], math.sqrt(abs(n[0]))) if n[0] != 0.0 else None
+
+
+def _fallback_estimate(omega, hd, nz, npole):
+    """Poles and zeros spread log-evenly over the band, zeta 0.1, gain from the median amplitude."""
+    def spread(n, shift):
+        return [(float(w) * shift, 0.1) for w in np.geomspace(omega[0], omega[-1], n + 2)[1:-1]]
+
+    return spread(nz, 1.05), spread(npole, 1.0), float(np.median(np.abs(hd)))
+
+
+# ---- nonlinear step ------------------------------------------------------------------------------
+
+LOG_OMEGA_RANGE = (math.log(1e-3), math.log(1e7))  # fitted factor frequencies stay within 1e-3..1e7 rad/s
+
+
+def _bounds(nz, npole, zero_zeta_min):
+    wlo, whi = LOG_OMEGA_RANGE
+    lo = [v for _ in range(nz) for v in (wlo, zero_zeta_min)]
+    lo += [v for _ in range(npole) for v in (wlo, ZETA_MIN_POLE)] + [-np.inf]
+    hi = [v for _ in range(nz + npole) for v in (whi, ZETA_MAX)] + [np.inf]
+    return np.array(lo), np.array(hi)
+
+
+def _solve(x0, s, target_log, nz, npole, weights, amplitude_only):
+    """Least squares on log H_model - target_log (phase wrapped to (-pi, pi]).
+
+    Returns the solution, the unweighted complex error, the weighted Jacobian and residual."""
+    lo, hi = _bounds(nz, npole, 0.0 if amplitude_only else -ZETA_MAX)
+    span = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
+    x0 = np.clip(x0, lo + 1e-6 * span, hi - 1e-6 * span)
+
+    def split(e):  # complex (N,) or (N, n) -> weighted real residual rows
+        if amplitude_only:
+            return weights.reshape((-1,) + (1,) * (e.ndim - 1)) * e.real
+        w = weights.reshape((-1,) + (1,) * (e.ndim - 1))
+        return np.concatenate([w * e.real, w * e.imag])
+
+    def error(x):
+        logh, _ = _log_model_and_jac(x, s, nz, npole)
+        e = logh - target_log
+        return e if amplitude_only else e.real + 1j * _wrap(e.imag)
+
+    def jac(x):
+        return split(_log_model_and_jac(x, s, nz, npole)[1])
+
+    sol = least_squares(lambda x: split(error(x)), x0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
+                        ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=2000)
+    return sol.x, error(sol.x), sol.jac, sol.fun
+
+
+def _wrap(phase_rad):
+    return np.angle(np.exp(1j * phase_rad))
+
+
+def _result(x, err, jac, fun, nz, npole, amplitude_only, integrator, w1, sign=1.0) -> RationalFit:
+    m, n = jac.shape
+    dof = m - n
+    if dof > 0:
+        cov = np.linalg.pinv(jac.T @ jac) * (float(fun @ fun) / dof)
+        sig = np.sqrt(np.abs(np.diag(cov)))
+    else:
+        sig = np.full(n, np.nan)
+    zeros, poles, gain = _unpack(x, nz, npole)
+    # sigma of omega = omega * sigma of log omega
+    zs = [(w * sig[2 * i], sig[2 * i + 1]) for i, (w, _) in enumerate(zeros)]
+    ps = [(w * sig[2 * (nz + i)], sig[2 * (nz + i) + 1]) for i, (w, _) in enumerate(poles)]
+    zo, po = np.argsort([w for w, _ in zeros]), np.argsort([w for w, _ in poles])
+
+    def as_t(seq, order):
+        return tuple((float(seq[k][0]), float(seq[k][1])) for k in order)
+
+    power = err.real ** 2 if amplitude_only else np.abs(err) ** 2
+    return RationalFit(poles=as_t(poles, po), zeros=as_t(zeros, zo), gain=float(sign * gain),
+                       residual_rms=float(math.sqrt(np.mean(power))), pole_sigma=as_t(ps, po),
+                       zero_sigma=as_t(zs, zo), gain_sigma=float(gain * sig[-1]), known_integrator=bool(integrator),
+                       known_first_order_rad_s=None if w1 is None else float(w1))
+
+
+# ---- public --------------------------------------------------------------------------------------
+
+def fit_rational(omega_rad_s, response, n_pole_pairs: int, n_zero_pairs: int, *, known_integrator: bool = False,
+                 known_first_order_rad_s: float | None = None, weights=None, initial=None) -> RationalFit:
+    """Fit the model of this module to complex response data at omega_rad_s (rad/s, strictly increasing).
+
+    weights: optional per-point factors (>= 0) on the complex log error; initial: a RationalFit or
+    (poles, zeros, gain) to start the nonlinear step from instead of the linear estimate.
+    """
+    npole, nz = _check_orders(n_pole_pairs, n_zero_pairs)
+    n_params = 2 * (npole + nz) + 1
+    omega, h, weights = _check_inputs(omega_rad_s, response, "response", complex, n_params, weights,
+                                      known_first_order_rad_s)
+    if np.any(h == 0.0):
+        raise InputError(f"response must be non-zero (its log is fitted), got 0 at index "
+                         f"{int(np.flatnonzero(h == 0)[0])}")
+    s = 1j * omega
+    hd = h / _known(s, known_integrator, known_first_order_rad_s)
+    if initial is not None:
+        est = _initial_estimate(initial, npole, nz)
+    else:
+        est = _linear_estimate_complex(omega, hd, nz, npole, weights) or _fallback_estimate(omega, hd, nz, npole)
+    sign = 1.0 if est[2] > 0.0 else -1.0  # the sign of K is held at that of the start
+    x, err, jac, fun = _solve(_pack(*est), s, np.log(hd * sign), nz, npole, weights, amplitude_only=False)
+    return _result(x, err, jac, fun, nz, npole, False, known_integrator, known_first_order_rad_s, sign)
+
+
+def fit_amplitude_only(omega_rad_s, amplitude_db, n_pole_pairs: int, n_zero_pairs: int, *,
+                       known_integrator: bool = False, known_first_order_rad_s: float | None = None, weights=None,
+                       initial=None) -> RationalFit:
+    """Fit the same model to amplitude data only (dB at omega_rad_s, rad/s); the phase is unknown.
+
+    The log-amplitude error (nepers) is fitted; the linear start fits |H|^2 as a rational function of
+    omega^2.  Amplitude cannot tell a zero from its mirror image nor the sign of K, so zeros are taken
+    minimum-phase (zeta >= 0) and K > 0.
+    """
+    npole, nz = _check_orders(n_pole_pairs, n_zero_pairs)
+    n_params = 2 * (npole + nz) + 1
+    omega, a_db, weights = _check_inputs(omega_rad_s, amplitude_db, "amplitude_db", float, n_params, weights,
+                                         known_first_order_rad_s)
+    s = 1j * omega
+    log_amp = a_db / NEPER_DB - np.log(np.abs(_known(s, known_integrator, known_first_order_rad_s)))
+    if initial is not None:
+        est = _initial_estimate(initial, npole, nz)
+    else:
+        est = (_linear_estimate_power(omega, np.exp(2.0 * log_amp), nz, npole, weights)
+               or _fallback_estimate(omega, np.exp(log_amp), nz, npole))
+    x, err, jac, fun = _solve(_pack(*est), s, log_amp.astype(complex), nz, npole, weights, amplitude_only=True)
+    return _result(x, err, jac, fun, nz, npole, True, known_integrator, known_first_order_rad_s)
+
+
+def amplitude_extrema(omega_rad_s, amplitude_db) -> Extrema:
+    """Interior local maxima and minima of an amplitude curve, each refined by the parabola through
+    the extreme grid point and its two neighbours (any spacing).  omega in rad/s, amplitude in dB."""
+    w = np.asarray(omega_rad_s, dtype=float)
+    a = np.asarray(amplitude_db, dtype=float)
+    if w.ndim != 1 or a.shape != w.shape or w.size < 3:
+        raise InputError(f"omega_rad_s and amplitude_db must be 1-D of one length >= 3, got shapes {w.shape} "
+                         f"and {a.shape}")
+    if not (np.all(np.isfinite(w)) and np.all(np.isfinite(a))):
+        raise InputError("omega_rad_s and amplitude_db must be finite, got NaN or inf")
+    if np.any(np.diff(w) <= 0.0):
+        i = int(np.flatnonzero(np.diff(w) <= 0.0)[0])
+        raise InputError(f"omega_rad_s must increase strictly, got {w[i + 1]:g} after {w[i]:g} (index {i + 1})")
+
+    def refine(i):
+        x0, x1, x2 = w[i - 1:i + 2]
+        y0, y1, y2 = a[i - 1:i + 2]
+        d0, d1 = (y1 - y0) / (x1 - x0), (y2 - y1) / (x2 - x1)
+        curv = (d1 - d0) / (x2 - x0)  # half the second derivative of the parabola
+        if curv == 0.0:
+            return float(x1), float(y1)
+        xv = 0.5 * (x0 + x1) - d0 / (2.0 * curv)
+        return float(xv), float(y0 + d0 * (xv - x0) + curv * (xv - x0) * (xv - x1))
+
+    inner = np.arange(1, w.size - 1)
+    up = inner[(a[inner] > a[inner - 1]) & (a[inner] >= a[inner + 1])]
+    down = inner[(a[inner] < a[inner - 1]) & (a[inner] <= a[inner + 1])]
+    return Extrema(maxima=tuple(refine(i) for i in up), minima=tuple(refine(i) for i in down))

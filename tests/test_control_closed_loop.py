@@ -1,0 +1,65 @@
+"""The combined controller closing the rod loop on the plant (paper Sec. 3, Table 5, Fig. 14)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from control import build_controller, select_preset
+from sim.cosim import CoSimulation, RampSupply
+from sim.sweep import run_sweep, sweep_job
+
+from tests.conftest import MODEL_6TH
+
+H = 1e-3  # control cycle, Table 1
+
+
+def _step(setup, spec, supply=None, duration=3.5):
+    x_c = setup.plant.arm * np.sin(np.radians(1.0))  # 1 degree through the real geometry
+    ctl = build_controller(spec, n_instances=1, dt=H)
+    sim = CoSimulation(setup.plant, setup.hydraulics, ctl, spec.open_loop_gain_rad_s, H, supply)
+    ts = sim.run(lambda t: np.full(1, x_c), duration)
+    return ts, x_c
+
+
+def test_paper_step_settles_and_integrates_out_the_error(setup6):
+    spec = select_preset(setup6.config.control, "paper")
+    ts, x_c = _step(setup6, spec)
+    x = ts["x_p"][:, 0]
+    outside = np.nonzero(np.abs(x - x_c) > 0.02 * x_c)[0]
+    assert ts.time[outside[-1] + 1] < 1.0  # into the 2 % band within 1 s
+    assert np.ptp(x[ts.time > 2.5]) < 0.002 * x_c  # no sustained oscillation
+    assert abs(x[np.searchsorted(ts.time, 3.0)] - x_c) < 0.005 * x_c  # error after 3 s below 0.5 %
+
+
+def test_supply_ramp_does_not_wind_up_the_integral(setup6):
+    """1 deg step at t = 0 while the supply ramps 0 -> 24 MPa over 0.5 s: the Eq. 23 gate keeps the
+    overshoot within 1 percentage point of the same run without integrator."""
+    spec = select_preset(setup6.config.control, "paper")
+    ramp = RampSupply(setup6.hydraulics.supply_pressure, 0.5)
+    with_i, x_c = _step(setup6, spec, ramp, 2.0)
+    no_i = dataclasses.replace(spec, pid=dataclasses.replace(spec.pid, k_i_per_s=0.0))
+    without_i, _ = _step(setup6, no_i, ramp, 2.0)
+    over_with = with_i["x_p"][:, 0].max() / x_c - 1.0
+    over_without = without_i["x_p"][:, 0].max() / x_c - 1.0
+    assert over_with <= over_without + 0.01
+    gate = with_i["control/gate_supply"][:, 0]
+    p_s = with_i["p_supply"][:, 0]
+    assert np.all(gate[p_s <= 0.9 * 24e6] == 0) and np.all(gate[p_s > 0.9 * 24e6] == 1)  # Eq. 23 acting
+
+
+@pytest.fixture(scope="module")
+def fig14_sweeps():
+    f = (2.0, 60.0, 67.0, 70.0, 80.0, 85.0, 90.0, 100.0, 110.0, 120.0, 130.0, 140.0, 145.0, 150.0, 160.0, 170.0)
+    return {p: run_sweep(sweep_job(MODEL_6TH, None, p, f, 0.5)) for p in ("uncompensated", "paper")}
+
+
+def test_uncompensated_resonance_exceeds_low_frequency_level(fig14_sweeps):
+    """Fig. 14: without compensation X_L1/X_c somewhere in 60-170 rad/s rises above its 2 rad/s level."""
+    a = 20 * np.log10(np.abs(fig14_sweeps["uncompensated"].responses["x_l1"]))
+    assert a[1:].max() > a[0]
+
+
+def test_paper_preset_suppresses_the_resonances(fig14_sweeps):
+    a = 20 * np.log10(np.abs(fig14_sweeps["paper"].responses["x_l1"]))
+    assert a[1:].max() <= a[0] - 3.0  # at least 3 dB below the 2 rad/s level
