@@ -12,6 +12,7 @@ Modules: ``notch`` (Eq. 20), ``pid`` (Eq. 21-25), ``feedforward`` (Eq. 26-27), `
 ``derivative`` (discrete building blocks), ``errors``.
 """
 
+from .command import CommandLimiter, rod_command
 from .controller import SIGNAL_NAMES, CombinedController, Controller, LinearResponse, ProportionalController
 from .dpf import DpfParams, DynamicPressureFeedback
 from .errors import ConfigError, ControlError, ParameterError, ShapeError, UnknownKeyError, UnknownPresetError
@@ -29,6 +30,8 @@ from .presets import ControllerSpec, build_controller, default_control_table, lo
 from .sos import SosFilter
 
 __all__ = [
+    "CommandLimiter",
+    "rod_command",
     "SIGNAL_NAMES",
     "CombinedController",
     "Controller",

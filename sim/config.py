@@ -40,7 +40,11 @@ _SIMULATION_KEYS = {
     "physics_step_s": ("physics_step", "pos"),
     "control_period_s": ("control_period", "pos"),
 }
-_SECTIONS = {"simulation": _SIMULATION_KEYS, "hydraulics": _HYDRAULICS_KEYS, "control": None}
+_COMMAND_KEYS = {
+    "stroke_limit_m": ("stroke_limit", "pos"),
+    "rate_limit_m_s": ("rate_limit", "pos"),
+}
+_SECTIONS = {"simulation": _SIMULATION_KEYS, "hydraulics": _HYDRAULICS_KEYS, "command": _COMMAND_KEYS, "control": None}
 
 
 @dataclass(frozen=True)
@@ -55,9 +59,16 @@ class SimulationSettings:
 
 
 @dataclass(frozen=True)
+class CommandLimits:
+    stroke_limit: float  # largest |X_c|, m
+    rate_limit: float  # largest |dX_c/dt|, m/s
+
+
+@dataclass(frozen=True)
 class Config:
     path: Path
     simulation: SimulationSettings
+    command: CommandLimits
     hydraulics: Mapping[str, float]  # HydraulicParams field -> value (without the model's calibrated values)
     control: Mapping[str, Any]  # the raw [control] table, validated by control.presets
 
@@ -117,4 +128,5 @@ def load_config(path: str | Path | None = None) -> Config:
     control = raw.get("control", {})
     if not isinstance(control, dict):
         raise ConfigError(f"config [control]: expected a table, got {control!r}")
-    return Config(path, settings, hyd, control)
+    command = CommandLimits(**_section(raw, "command", _COMMAND_KEYS))
+    return Config(path, settings, command, hyd, control)

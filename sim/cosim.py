@@ -113,14 +113,15 @@ class CoSimulation:
     """N engines, their hydraulics and one vectorized controller, stepped together."""
 
     def __init__(self, plant: Plant, hyd: HydraulicParams, controller: Controller, open_loop_gain: float,
-                 control_period: float, supply: SupplyProfile | None = None):
+                 control_period: float, supply: SupplyProfile | None = None, limiter=None):
+        """limiter: an optional control.CommandLimiter applied to X_c before the controller."""
         model = plant.model
         dt = model.opt.timestep
         ratio = control_period / dt
         if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
             raise ValueError(f"co-simulation: expected the control period to be a whole number of physics steps, "
                              f"got {control_period} s / {dt} s = {ratio:.6g}")
-        self.plant, self.hyd, self.controller = plant, hyd, controller
+        self.plant, self.hyd, self.controller, self.limiter = plant, hyd, controller, limiter
         self.n = plant.n_engines
         self.substeps = round(ratio)
         self.dt, self.h = dt, control_period
@@ -149,6 +150,8 @@ class CoSimulation:
         self.current_controller = np.zeros(self.n)
         self.time = 0.0
         self.controller.reset()
+        if self.limiter is not None:
+            self.limiter.reset()
 
     def measured_pitch(self) -> np.ndarray:
         """Pitch of each engine's measured body at the current qpos, rad."""
@@ -179,6 +182,8 @@ class CoSimulation:
             p_s = self.supply(t_cycle)
             p_s_arr = np.full(n, p_s)
             x_c = np.broadcast_to(np.asarray(command(t_cycle), float), (n,))
+            if self.limiter is not None:
+                x_c = self.limiter.step(x_c)
             v = self.controller.step(x_c, x_p, self.hstate.p_a - self.hstate.p_b, p_s_arr)
             self.current_controller = np.asarray(v, float) * self.current_per_metre
             self.current = self.current_controller if self.injection is None else self.current_controller + self.injection(t_cycle)

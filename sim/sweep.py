@@ -132,7 +132,7 @@ def _batches(durations: np.ndarray, spread: float = 2.0) -> list[np.ndarray]:
 
 def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None) -> SweepResult:
     """Run the stepped-sine sweep described by `job` (simulated channels)."""
-    from control import build_controller, select_preset
+    from control import CommandLimiter, build_controller, select_preset
 
     from sim.cosim import CoSimulation
     from sim.plant import load_setup
@@ -145,9 +145,10 @@ def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None) ->
     freqs = np.array(validate_frequencies(job.frequencies_rad_s, h))
     arm, stroke = single.plant.arm, single.plant.half_stroke
     amp_rad = np.radians(job.amplitude_deg)
-    if not (job.amplitude_deg > 0 and arm * np.sin(min(amp_rad, np.pi / 2)) < stroke):
-        raise InputError(f"sweep amplitude: expected 0 < amplitude with R sin(amplitude) inside the "
-                         f"{stroke:.3f} m half-stroke, got {job.amplitude_deg!r} deg")
+    limit = min(stroke, single.config.command.stroke_limit)
+    if not (job.amplitude_deg > 0 and arm * np.sin(min(amp_rad, np.pi / 2)) <= limit):
+        raise InputError(f"sweep amplitude: expected 0 < amplitude with R sin(amplitude) within the "
+                         f"{limit:.4f} m command stroke limit (half-stroke {stroke:.3f} m), got {job.amplitude_deg!r} deg")
     spec = select_preset(single.config.control, job.preset)
     settle_min = settle_time(single, spec, h)
     dur = np.array([sum(instance_duration(w, job, settle_min)) for w in freqs])
@@ -160,7 +161,8 @@ def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None) ->
         setup = load_setup(job.model, job.config, n=len(idx))
         setup.plant.model.opt.timestep = dt_phys
         ctl = build_controller(spec, n_instances=len(idx), dt=h)
-        sim = CoSimulation(setup.plant, setup.hydraulics, ctl, spec.open_loop_gain_rad_s, h)
+        lim = CommandLimiter(single.config.command.stroke_limit, single.config.command.rate_limit, h, len(idx))
+        sim = CoSimulation(setup.plant, setup.hydraulics, ctl, spec.open_loop_gain_rad_s, h, limiter=lim)
         w = freqs[idx]
         ramp_t = 2 * np.pi / w
 

@@ -1,0 +1,59 @@
+"""Benchmark: the default sweep against MuJoCo's own stepping of the same instance-steps.
+
+Prints, from one run on this machine:
+  * the default sweep's wall time (`gimbal sweep` defaults: 6th-order model, default preset,
+    20 frequencies, the X_c sweep and the plant-input injection sweep for open_loop_direct);
+  * the instance-steps it strictly needs (each frequency only for its own settling + measuring time);
+  * the cost per instance per physics step;
+  * MuJoCo's own cost for those instance-steps: mj_step(nstep) on the same replicated model, as many
+    engines, hydraulics and controller off;
+  * their ratio (the goal is at most 3).
+Usage: python scripts/bench_sweep.py [--frequencies 2,20,160] (reduced settings for CI).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import mujoco
+import numpy as np
+
+from sim.model import replicate
+from sim.sweep import DEFAULT_FREQUENCIES, run_sweep, sweep_job
+
+
+def mujoco_cost_per_instance_step(model_path: str, n_engines: int, nstep: int = 2000) -> float:
+    """Seconds per engine per physics step of plain mj_step on the replicated model."""
+    plant = replicate(model_path, n_engines)
+    m = plant.model
+    d = mujoco.MjData(m)
+    mujoco.mj_step(m, d, nstep=100)  # warm up
+    t0 = time.perf_counter()
+    mujoco.mj_step(m, d, nstep=nstep)
+    return (time.perf_counter() - t0) / (nstep * n_engines)
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--frequencies", default=None, help="comma-separated rad/s (default: the 20 default frequencies)")
+    args = p.parse_args(argv)
+    freqs = DEFAULT_FREQUENCIES if args.frequencies is None else tuple(float(x) for x in args.frequencies.split(","))
+    job = sweep_job(frequencies=freqs)
+    t0 = time.perf_counter()
+    a = run_sweep(job)
+    b = run_sweep(job.with_injection())
+    wall = time.perf_counter() - t0
+    steps = a.instance_steps + b.instance_steps
+    per_step = mujoco_cost_per_instance_step(job.model, len(freqs))
+    reference = per_step * steps
+    print(f"default sweep ({len(freqs)} frequencies, preset {job.preset}, {job.amplitude_deg} deg): wall {wall:.2f} s")
+    print(f"instance-steps strictly needed: {steps}  ({a.simulated_time_s + b.simulated_time_s:.1f} s simulated)")
+    print(f"sweep cost per instance per physics step: {1e6 * wall / steps:.2f} us")
+    print(f"MuJoCo mj_step on {len(freqs)} engines: {1e6 * per_step:.3f} us per instance-step, "
+          f"{reference:.2f} s for the needed instance-steps")
+    print(f"ratio sweep / MuJoCo reference: {wall / reference:.1f} (goal <= 3)")
+
+
+if __name__ == "__main__":
+    main()
