@@ -95,17 +95,28 @@ class Stepper:
 
     def step(self, state: HydraulicState, inputs: HydraulicInputs, flows_out: dict | None = None) -> HydraulicState:
         """One step; if flows_out is a dict it receives the chamber flows (m^3/s) the update used."""
+        return HydraulicState(*self.advance(state.spool, state.spool_rate, state.p_a, state.p_b, inputs.current,
+                                            inputs.rod_position, inputs.rod_velocity, inputs.supply_pressure,
+                                            flows_out))
+
+    def advance(self, spool, spool_rate, p_a, p_b, current, rod_position, rod_velocity, supply_pressure,
+                flows_out: dict | None = None):
+        """`step` on bare arrays (the co-simulation's inner loop): returns (spool, spool_rate, p_a, p_b)."""
         p = self.params
-        spool, rate = self._spool.step(state.spool, state.spool_rate, spool_command(inputs.current, p))
-        moved = HydraulicState(spool, rate, state.p_a, state.p_b)
-        flows = None
+        spool, spool_rate = self._spool.step(spool, spool_rate, spool_command(current, p))
+        q_a, q_b = chamber_valve_flows(spool, p_a, p_b, supply_pressure, p)
+        displacement = p.piston_area * rod_velocity
+        internal = p.internal_leakage * (p_a - p_b)
+        leak_a = -internal - p.external_leakage * p_a
+        leak_b = internal - p.external_leakage * p_b
+        v_a, v_b = p.chamber_volumes(rod_position)
+        k = self.dt * p.bulk_modulus
+        new_a = np.maximum(p_a + k * (q_a - displacement + leak_a) / v_a, p.cavitation_floor)
+        new_b = np.maximum(p_b + k * (q_b + displacement + leak_b) / v_b, p.cavitation_floor)
         if flows_out is not None:
-            flows = chamber_flows(moved, inputs, p)
-            flows_out.update(flows)
-        dp_a, dp_b = pressure_rates(moved, inputs, p, flows)
-        p_a = np.maximum(state.p_a + self.dt * dp_a, p.cavitation_floor)
-        p_b = np.maximum(state.p_b + self.dt * dp_b, p.cavitation_floor)
-        return HydraulicState(spool, rate, p_a, p_b)
+            flows_out.update(valve_a=q_a, valve_b=q_b, displacement_a=-displacement, displacement_b=displacement,
+                             leakage_a=leak_a, leakage_b=leak_b)
+        return spool, spool_rate, new_a, new_b
 
 
 def step(state: HydraulicState, inputs: HydraulicInputs, params: HydraulicParams, dt: float) -> HydraulicState:

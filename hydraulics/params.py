@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from functools import cached_property
 
 
 class HydraulicParamsError(ValueError):
@@ -70,7 +71,7 @@ class HydraulicParams:
                 f"{self.cavitation_floor!r} < {self.return_pressure!r} < {self.supply_pressure!r}"
             )
 
-    @property
+    @cached_property
     def orifice_coefficient(self) -> float:
         """K_v of one metering edge, m^3/(s sqrt(Pa)): rated flow over two edges in series."""
         return self.rated_flow / math.sqrt(self.rated_pressure_drop / 2.0)

@@ -16,26 +16,31 @@ from hydraulics.params import HydraulicParams
 
 
 def orifice_flow(k_v: float, opening, dp, p_transition: float):
-    """Regularised turbulent orifice flow, m^3/s, for opening >= 0 (dimensionless) and dp in Pa."""
+    """Regularised turbulent orifice flow, m^3/s, for an opening (dimensionless) and dp in Pa."""
     return k_v * opening * dp / np.sqrt(np.sqrt(dp * dp + p_transition * p_transition))
 
 
 def chamber_valve_flows(spool, p_a, p_b, p_supply, params: HydraulicParams):
-    """Flows from the valve into chambers A and B, m^3/s (negative: out of the chamber)."""
+    """Flows from the valve into chambers A and B, m^3/s (negative: out of the chamber).
+
+    spool > 0 opens P->A and B->T, spool < 0 opens P->B and A->T (critically lapped), so each
+    chamber sees one metering edge at a time: Q_A = K_v x f(dp_A), Q_B = -K_v x f(dp_B) with the drop
+    across whichever edge is open, plus the clearance flows G (P_s - p) - G (p - P_T) of both edges.
+    """
     k_v, p_tr, g = params.orifice_coefficient, params.transition_pressure, params.edge_leakage
     p_t = params.return_pressure
-    open_pa = np.maximum(spool, 0.0)  # P->A and B->T open for spool > 0
-    open_pb = np.maximum(-spool, 0.0)  # P->B and A->T open for spool < 0
-    q_a = (orifice_flow(k_v, open_pa, p_supply - p_a, p_tr) - orifice_flow(k_v, open_pb, p_a - p_t, p_tr)
-           + g * (p_supply - p_a) - g * (p_a - p_t))
-    q_b = (orifice_flow(k_v, open_pb, p_supply - p_b, p_tr) - orifice_flow(k_v, open_pa, p_b - p_t, p_tr)
-           + g * (p_supply - p_b) - g * (p_b - p_t))
+    forward = spool >= 0.0
+    dp_a = np.where(forward, p_supply - p_a, p_a - p_t)
+    dp_b = np.where(forward, p_b - p_t, p_supply - p_b)
+    clearance = p_supply + p_t
+    q_a = orifice_flow(k_v, spool, dp_a, p_tr) + g * (clearance - 2.0 * p_a)
+    q_b = -orifice_flow(k_v, spool, dp_b, p_tr) + g * (clearance - 2.0 * p_b)
     return q_a, q_b
 
 
 def spool_command(current, params: HydraulicParams):
     """Commanded spool opening in [-1, 1] from coil current (A); the torque motor saturates."""
-    return np.clip(current / params.rated_current, -1.0, 1.0)
+    return np.minimum(np.maximum(current / params.rated_current, -1.0), 1.0)
 
 
 class SpoolIntegrator:
@@ -58,8 +63,12 @@ class SpoolIntegrator:
         big[:2, :2], big[:2, 2] = a * dt, b * dt
         phi = expm(big)
         self._phi, self._gamma = phi[:2, :2], phi[:2, 2]
+        self._first_order = params.spool_order == 1
+        self._phi00, self._gamma0 = float(phi[0, 0]), float(phi[0, 2])
 
     def step(self, spool, spool_rate, command):
+        if self._first_order:  # x' = w (u - x): the rate state stays zero
+            return np.minimum(np.maximum(self._phi00 * spool + self._gamma0 * command, -1.0), 1.0), spool_rate
         (p00, p01), (p10, p11) = self._phi
         g0, g1 = self._gamma
         x = p00 * spool + p01 * spool_rate + g0 * command

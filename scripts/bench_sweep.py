@@ -42,15 +42,14 @@ def main(argv=None) -> None:
     job = sweep_job(frequencies=freqs)
     t0 = time.perf_counter()
     a = run_sweep(job)
-    b = run_sweep(job.with_injection())
     wall = time.perf_counter() - t0
-    steps = a.instance_steps + b.instance_steps
-    per_step = mujoco_cost_per_instance_step(job.model, len(freqs))
+    steps = a.instance_steps
+    per_step = mujoco_cost_per_instance_step(job.model, 2 * len(freqs))
     reference = per_step * steps
     print(f"default sweep ({len(freqs)} frequencies, preset {job.preset}, {job.amplitude_deg} deg): wall {wall:.2f} s")
-    print(f"instance-steps strictly needed: {steps}  ({a.simulated_time_s + b.simulated_time_s:.1f} s simulated)")
+    print(f"instance-steps strictly needed: {steps}  ({a.simulated_time_s:.1f} s simulated)")
     print(f"sweep cost per instance per physics step: {1e6 * wall / steps:.2f} us")
-    print(f"MuJoCo mj_step on {len(freqs)} engines: {1e6 * per_step:.3f} us per instance-step, "
+    print(f"MuJoCo mj_step on {2 * len(freqs)} engines: {1e6 * per_step:.3f} us per instance-step, "
           f"{reference:.2f} s for the needed instance-steps")
     print(f"ratio sweep / MuJoCo reference: {wall / reference:.1f} (goal <= 3)")
 

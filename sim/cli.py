@@ -114,7 +114,7 @@ def cmd_sweep(args) -> int:
     import scipy
 
     from sim.bodeplot import bode_plot
-    from sim.frf import FrequencyResponse, sweep_csv_text
+    from sim.frf import sweep_csv_text
     from sim.io import dumps, write_atomic
     from sim.sweep import run_sweep, sweep_job, sweep_rows
 
@@ -122,18 +122,15 @@ def cmd_sweep(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / _time.strftime("sweep-%Y%m%d-%H%M%S")
     if out.exists() and any(out.iterdir()):
         raise InputError(f"--out: expected a new or empty folder, got {out} with files in it")
-    bar = _progress_bar("sweep")
-    result = run_sweep(job, progress=bar)
-    direct = run_sweep(job.with_injection(), progress=_progress_bar("loop gain"))
-    rows = sweep_rows(result, direct)
+    result = run_sweep(job, progress=_progress_bar("sweep"))
+    rows = sweep_rows(result)
     csv_text = sweep_csv_text(rows)
     run = {
         "model": job.model, "config": job.config, "preset": job.preset, "amplitude_deg": job.amplitude_deg,
         "frequencies_rad_s": list(job.frequencies_rad_s), "measure_periods": job.measure_periods,
-        "settle_periods": job.settle_periods, "channels_valid": {**result.valid, **direct.valid},
-        "wall_time_s": result.wall_time_s + direct.wall_time_s,
-        "simulated_time_s": result.simulated_time_s + direct.simulated_time_s,
-        "instance_steps": result.instance_steps + direct.instance_steps,
+        "settle_periods": job.settle_periods, "channels_valid": result.valid,
+        "wall_time_s": result.wall_time_s, "simulated_time_s": result.simulated_time_s,
+        "instance_steps": result.instance_steps,
         "versions": {"python": platform.python_version(), "mujoco": mujoco.__version__, "numpy": np.__version__,
                      "scipy": scipy.__version__},
         "data": "synthetic: produced by the simulator, not measured",

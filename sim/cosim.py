@@ -189,19 +189,26 @@ class CoSimulation:
             self.current = self.current_controller if self.injection is None else self.current_controller + self.injection(t_cycle)
             if not record_every_step:
                 row = self._record(rec, times, row, x_c, p_s_arr)
+            hs = self.hstate
+            spool, rate, p_a, p_b = hs.spool, hs.spool_rate, hs.p_a, hs.p_b
+            area, b_v, f_c, v_c = hyd.piston_area, hyd.viscous_friction, hyd.coulomb_friction, hyd.coulomb_velocity
+            advance, current = self.stepper.advance, self.current
             for _ in range(self.substeps):
                 if record_every_step:
+                    self.hstate = HydraulicState(spool, rate, p_a, p_b)
                     row = self._record(rec, times, row, x_c, p_s_arr)
                 vel = qvel[rv]
-                ctrl[act] = rod_force(self.hstate, vel, hyd)
+                ctrl[act] = area * (p_a - p_b) - b_v * vel - f_c * np.tanh(vel / v_c)  # = hydraulics.rod_force
                 mujoco.mj_step(m, d)
                 self.time += self.dt
-                p_s_arr = np.full(n, self.supply(self.time))
+                p_s = self.supply(self.time)
                 flows = {} if record_every_step else None
-                self.hstate = self.stepper.step(self.hstate, HydraulicInputs(self.current, qpos[rq], qvel[rv], p_s_arr), flows)
+                spool, rate, p_a, p_b = advance(spool, rate, p_a, p_b, current, qpos[rq], qvel[rv], p_s, flows)
                 if record_every_step:  # the flows that moved the pressures from this row to the next
                     for key, val in flows.items():
                         rec[f"q_{key}"][row - 1] = val
+            self.hstate = HydraulicState(spool, rate, p_a, p_b)
+            p_s_arr = np.full(n, self.supply(self.time))
             self.time = t_cycle + self.h
             if on_cycle is not None:
                 on_cycle(k + 1, cycles)

@@ -41,12 +41,8 @@ class SweepJob:
     amplitude_deg: float = 0.5
     measure_periods: int = 4
     settle_periods: int = 2
-    inject: bool = False  # open_loop_direct: sine injected at the plant input instead of the command
+    direct: bool = True  # also measure open_loop_direct (current injected at the plant input)
     physics_step_s: float | None = None  # override of the config's physics step
-
-    def with_injection(self) -> "SweepJob":
-        """The companion job that measures the loop gain at the plant input (open_loop_direct)."""
-        return replace(self, inject=True)
 
 
 def sweep_job(model=None, config=None, preset=None, frequencies=DEFAULT_FREQUENCIES, amplitude_deg=0.5) -> SweepJob:
@@ -131,16 +127,18 @@ def _batches(durations: np.ndarray, spread: float = 2.0) -> list[np.ndarray]:
 
 
 def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None) -> SweepResult:
-    """Run the stepped-sine sweep described by `job` (simulated channels)."""
+    """Run the stepped-sine sweep described by `job`: simulated channels plus their linearized twins.
+
+    With job.direct every frequency has a second instance in the same lockstep batch, driven not by
+    the command but by a current sine injected at the plant input (open_loop_direct)."""
     from control import CommandLimiter, build_controller, select_preset
 
     from sim.cosim import CoSimulation
+    from sim.linear_loop import linear_channels
     from sim.plant import load_setup
 
     t0 = time.perf_counter()
     single = load_setup(job.model, job.config)
-    if job.physics_step_s is not None:
-        single.plant.model.opt.timestep = job.physics_step_s
     h = single.config.simulation.control_period
     freqs = np.array(validate_frequencies(job.frequencies_rad_s, h))
     arm, stroke = single.plant.arm, single.plant.half_stroke
@@ -152,69 +150,61 @@ def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None) ->
     spec = select_preset(single.config.control, job.preset)
     settle_min = settle_time(single, spec, h)
     dur = np.array([sum(instance_duration(w, job, settle_min)) for w in freqs])
-    total = float(np.sum(dur))
-    done = 0.0
-    fits = {k: np.zeros(len(freqs), complex) for k in ("x_c", "x_p", "x_l1", "u_before", "u_after", "inject")}
+    copies = 2 if job.direct else 1
+    total, done = float(np.sum(dur)) * copies, 0.0
+    names = ("x_c", "x_p", "x_l1", "u_before", "u_after")
+    fits = {k: np.zeros(len(freqs), complex) for k in names}
     dt_phys = job.physics_step_s or single.config.simulation.physics_step
     steps = 0
     for idx in _batches(dur):
-        setup = load_setup(job.model, job.config, n=len(idx))
+        n = len(idx)
+        setup = load_setup(job.model, job.config, n=copies * n)
         setup.plant.model.opt.timestep = dt_phys
-        ctl = build_controller(spec, n_instances=len(idx), dt=h)
-        lim = CommandLimiter(single.config.command.stroke_limit, single.config.command.rate_limit, h, len(idx))
+        ctl = build_controller(spec, n_instances=copies * n, dt=h)
+        lim = CommandLimiter(single.config.command.stroke_limit, single.config.command.rate_limit, h, copies * n)
         sim = CoSimulation(setup.plant, setup.hydraulics, ctl, spec.open_loop_gain_rad_s, h, limiter=lim)
-        w = freqs[idx]
+        w = np.tile(freqs[idx], copies)
+        driven = np.arange(copies * n) < n  # first n: command sines; next n: current injection
         ramp_t = 2 * np.pi / w
+        i_amp = arm * np.sin(amp_rad) * sim.current_per_metre  # the current such a command error would ask for
 
-        def ramp(t):
-            return np.where(t < ramp_t, 0.5 - 0.5 * np.cos(np.pi * np.minimum(t / ramp_t, 1.0)), 1.0)
+        def envelope(t):
+            return np.where(t < ramp_t, 0.5 - 0.5 * np.cos(np.pi * np.minimum(t / ramp_t, 1.0)), 1.0) * np.sin(w * t)
 
-        if job.inject:
-            # Command zero; a current sine injected after the controller (plant input).
-            i_amp = amp_rad * arm * sim.current_per_metre  # the current the command amplitude would ask for
-            command = lambda t: np.zeros(len(idx))  # noqa: E731
-            sim.injection = lambda t: i_amp * ramp(t) * np.sin(w * t)
-        else:
-            command = lambda t: arm * np.sin(amp_rad * ramp(t) * np.sin(w * t))  # noqa: E731
-        batch_T = float(dur[idx].max())
+        def command(t):
+            return np.where(driven, arm * np.sin(amp_rad * envelope(t)), 0.0)
 
-        def on_cycle(k, n, base=done, d=dur[idx]):
+        if job.direct:
+            sim.injection = lambda t: np.where(driven, 0.0, i_amp * envelope(t))
+
+        def on_cycle(k, cycles, base=done, d=np.tile(dur[idx], copies)):
             if k % 200 == 0:
                 progress(min((base + float(np.sum(np.minimum(d, k * h)))) / total, 1.0))
 
-        ts = sim.run(command, batch_T, on_cycle=on_cycle if progress else None)
-        steps += int(np.sum(np.round(dur[idx] / dt_phys)))
+        ts = sim.run(command, float(dur[idx].max()), on_cycle=on_cycle if progress else None)
+        steps += copies * int(np.sum(np.round(dur[idx] / dt_phys)))
         for j, i in enumerate(idx):
             settle, measure = instance_duration(freqs[i], job, settle_min)
             sel = (ts.time >= settle - 1e-9) & (ts.time < settle + measure - 1e-9)
-            tt = ts.time[sel]
-            fits["x_c"][i] = sine_fit(tt, ts["x_c"][sel, j], freqs[i])
-            fits["x_p"][i] = sine_fit(tt, ts["x_p"][sel, j], freqs[i])
-            fits["x_l1"][i] = sine_fit(tt, ts["x_l1"][sel, j], freqs[i])
-            if job.inject:
-                fits["u_before"][i] = sine_fit(tt, ts["current_controller"][sel, j], freqs[i])
-                fits["u_after"][i] = sine_fit(tt, ts["current"][sel, j], freqs[i])
-        done += float(np.sum(dur[idx]))
+            tt, wi = ts.time[sel], freqs[i]
+            for name in ("x_c", "x_p", "x_l1"):
+                fits[name][i] = sine_fit(tt, ts[name][sel, j], wi)
+            if job.direct:
+                fits["u_before"][i] = sine_fit(tt, ts["current_controller"][sel, n + j], wi)
+                fits["u_after"][i] = sine_fit(tt, ts["current"][sel, n + j], wi)
+        done += float(np.sum(dur[idx])) * copies
         if progress is not None:
             progress(min(done / total, 1.0))
-    from sim.linear_loop import linear_channels
-
-    lin = linear_channels(single, spec, h, freqs, inner_band=True)  # small-signal: inside the e_n band
-    responses, valid = {}, {}
-    if job.inject:
+    responses = {"x_p": fits["x_p"] / fits["x_c"], "x_l1": fits["x_l1"] / fits["x_c"],
+                 "structural": fits["x_l1"] / fits["x_p"]}
+    responses["open_loop"] = responses["x_p"] / (1.0 - responses["x_p"])  # Eq. 29-32
+    valid = {"x_p": True, "x_l1": True, "structural": True, "open_loop": open_loop_valid(spec)}
+    if job.direct:
         responses["open_loop_direct"] = -fits["u_before"] / fits["u_after"]
         valid["open_loop_direct"] = True
-    else:
-        responses["x_p"] = fits["x_p"] / fits["x_c"]
-        responses["x_l1"] = fits["x_l1"] / fits["x_c"]
-        responses["structural"] = fits["x_l1"] / fits["x_p"]
-        c = responses["x_p"]
-        responses["open_loop"] = c / (1.0 - c)  # Eq. 29-32
-        for k in ("x_p", "x_l1", "structural"):
-            valid[k] = True
-        valid["open_loop"] = open_loop_valid(spec)
-    linearized = {k: lin[k] for k in responses}
-    return SweepResult(job, freqs, responses, total, steps, time.perf_counter() - t0, valid, linearized)
+    lin = linear_channels(single, spec, h, freqs, inner_band=True)  # small-signal: inside the e_n band
+    return SweepResult(job, freqs, responses, total, steps, time.perf_counter() - t0, valid,
+                       {k: lin[k] for k in responses})
 
 
 def open_loop_valid(spec) -> bool:

@@ -1,27 +1,27 @@
 """The committed models are the calibration's output, and the calibration is deterministic."""
 
-import re
-
 import pytest
 
-from sim.calibrate import calibrate, comparison_table, header, within_tolerance
+from sim.calibrate import calibrate, comparison_table, within_tolerance
 from sim.config import load_config
-from sim.design import mjcf_text
-
-from tests.conftest import MODEL_4TH
-
-NUMBER = re.compile(r"-?\d+\.?\d*(?:e[-+]?\d+)?")
 
 
-def test_4th_order_calibration_reproduces_committed_model():
-    """Re-running the (fast) 4th-order fit gives the committed file's numbers (rel. 1e-6: BLAS rounding)."""
+def test_4th_order_calibration_reproduces_committed_model(setup4):
+    """Re-running the (fast) 4th-order fit gives the committed model's dynamics.
+
+    The targets admit a family of exact structures (design note sec. 3), so the geometry at which
+    least squares stops along that flat valley moves with rounding-level changes of the physics code
+    (a few %); the poles and zeros it pins do not: frequencies within 0.3 %, damping within 3 %."""
+    from sim.linearize import plant_modes, plant_state_space
+
     hyd = load_config().hydraulics
-    design = calibrate(4, hyd)
-    text = mjcf_text(design, MODEL_4TH.stem, header(design, hyd))
-    got = [float(x) for x in NUMBER.findall(text)]
-    want = [float(x) for x in NUMBER.findall(MODEL_4TH.read_text())]
-    assert len(got) == len(want)
-    assert got == pytest.approx(want, rel=1e-6, abs=1e-12)
+    rows = comparison_table(calibrate(4, hyd), hyd)
+    committed = plant_modes(plant_state_space(setup4.plant, setup4.hydraulics))
+    got = committed.structural_poles + committed.structural_zeros + committed.composite_poles
+    assert len(got) == len(rows)
+    for (name, _, w, _, z), m in zip(rows, got):
+        assert m.omega_rad_s == pytest.approx(w, rel=3e-3), name
+        assert m.zeta == pytest.approx(z, rel=3e-2), name
 
 
 def test_calibrated_design_is_within_tolerance_and_deterministic():

@@ -62,9 +62,8 @@ def test_halving_the_physics_step_changes_little(linear_config):
 
 def test_open_loop_from_eq30_equals_direct_injection():
     """Uncompensated (pure error feedback): Eq. 29-32 from X_p equals the loop gain measured at the plant input."""
-    job = sweep_job(MODEL_6TH, None, "uncompensated", DEFAULT_FREQUENCIES, 0.5)
-    a, b = run_sweep(job), run_sweep(job.with_injection())
-    ratio = a.responses["open_loop"] / b.responses["open_loop_direct"]
+    a = run_sweep(sweep_job(MODEL_6TH, None, "uncompensated", DEFAULT_FREQUENCIES, 0.5))
+    ratio = a.responses["open_loop"] / a.responses["open_loop_direct"]
     assert np.max(np.abs(_db(ratio))) < 0.3 and np.max(np.abs(_deg(ratio))) < 3.0  # acceptance
 
 
