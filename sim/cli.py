@@ -35,6 +35,7 @@ def cmd_linearize(args) -> int:
         "structural_zeros": [m.as_dict() for m in pm.structural_zeros],
         "composite_poles": [m.as_dict() for m in pm.composite_poles],
         "real_poles": [m.as_dict() for m in pm.real_poles],
+        "structural_real_zeros": [m.as_dict() for m in pm.structural_real_zeros],
         "total_inertia_kg_m2": total_inertia(setup.plant),
         "arm_m": setup.plant.arm,
         "hydraulic_natural_frequency_rad_s": hydraulic_natural_frequency(setup.plant, setup.hydraulics),
@@ -48,6 +49,7 @@ def cmd_linearize(args) -> int:
     print("poles and zeros (omega rad/s / zeta), 0-400 rad/s:")
     print(f"  X_L1/X_p poles           {_fmt_modes(pm.structural_poles)}")
     print(f"  X_L1/X_p zeros           {_fmt_modes(pm.structural_zeros)}")
+    print(f"  X_L1/X_p real zeros      {', '.join(f'{m.omega_rad_s:.4g}' for m in pm.structural_real_zeros) or '-'}")
     print(f"  X_p/current poles        {_fmt_modes(pm.composite_poles)}")
     print(f"  real poles (rad/s)       {', '.join(f'{m.omega_rad_s:.4g}' for m in pm.real_poles) or '-'}")
     return EXIT_OK

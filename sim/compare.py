@@ -180,8 +180,20 @@ def run_compare(args) -> int:
         named = "has no channel label" if channel is None else f"is channel {channel!r}"
         raise InputError(f"no --tolerances FILE given and the simulated response {named}; built-in tolerances "
                          f"(paper Table 2) exist for channel '{DEFAULT_CHANNEL}' only, so a tolerance file is needed")
+    skipped = 0
+    if tolerances is TABLE2_TOLERANCES:  # judge the measured points Table 2 lists; the rest are shown as skipped
+        keep = np.isin(np.round(measured.omega_rad_s, 9), np.round(TABLE2_TOLERANCES.omega_rad_s, 9))
+        if not keep.any():
+            raise InputError(f"measured file {args.measured}: expected some of the Table 2 frequencies "
+                             f"(60-160 rad/s) for the built-in tolerances, got none; give --tolerances FILE")
+        skipped = int(np.count_nonzero(~keep))
+        measured = FrequencyResponse(measured.omega_rad_s[keep], measured.amplitude_db[keep],
+                                     None if measured.phase_deg is None else measured.phase_deg[keep],
+                                     measured.channel, measured.source)
     rows = compare_responses(measured, simulated, tolerances)
     label = f"channel {channel}" if channel else "unlabelled response"
+    if skipped:
+        print(f"{skipped} measured frequencies have no Table 2 tolerance and are not judged")
     print(f"compare {args.measured} (measured) with {args.simulated} ({label}, source "
           f"{simulated.source or '-'}), tolerances: {tolerances.origin}")
     print(format_comparison(rows), end="")

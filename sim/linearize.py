@@ -253,6 +253,7 @@ class PlantModes:
     structural_zeros: list[Mode]  # zeros of X_L1/X_p = zeros of X_L1/i
     composite_poles: list[Mode]  # complex poles of X_p/i
     real_poles: list[Mode]  # real poles of X_p/i
+    structural_real_zeros: list[Mode]  # real zeros of X_L1/X_p (zeta = +1: left half plane)
 
 
 def plant_modes(ss: StateSpace, omega_max: float = 400.0) -> PlantModes:
@@ -261,5 +262,6 @@ def plant_modes(ss: StateSpace, omega_max: float = 400.0) -> PlantModes:
     zl = ss.zeros("x_l1", "current")
     p_xp, zp = cancel_common(poles, zp)
     _, zl = cancel_common(poles, zl)
+    _, zl_real = cancel_common(zp, zl)  # a real zero shared with X_p/i cancels in X_L1/X_p
     return PlantModes(complex_modes(zp, omega_max), complex_modes(zl, omega_max),
-                      complex_modes(p_xp, omega_max), real_modes(p_xp, omega_max))
+                      complex_modes(p_xp, omega_max), real_modes(p_xp, omega_max), real_modes(zl_real, omega_max))

@@ -177,8 +177,11 @@ def test_other_channel_needs_a_tolerance_file(tmp_path, sweep):
 
 def test_measured_frequency_missing_from_tolerances(tmp_path, sweep):
     meas = write(tmp_path / "m.csv", "omega_rad_s,amplitude_db\n60,0\n65,0\n")
-    with pytest.raises(InputError, match="lists no tolerance at 65 rad/s"):
-        compare("--measured", meas, "--simulated", sweep)
+    # built-in Table 2: 65 rad/s is not judged (reported as skipped); a user file must cover every point
+    compare("--measured", meas, "--simulated", sweep)
+    only_off_grid = write(tmp_path / "off.csv", "omega_rad_s,amplitude_db\n62,0\n65,0\n")
+    with pytest.raises(InputError, match="Table 2 frequencies"):
+        compare("--measured", only_off_grid, "--simulated", sweep)
     tol = write(tmp_path / "t.csv", "omega_rad_s,amplitude_tol_db\n60,1\n70,1\n")
     with pytest.raises(InputError, match=r"t.csv lists no tolerance at 65 rad/s; it covers 60, 70 rad/s"):
         compare("--measured", meas, "--simulated", sweep, "--tolerances", tol)
