@@ -64,3 +64,19 @@ def closed_loop_poles(setup, spec, h: float) -> np.ndarray:
     cl = closed_rod_loop(ss, current_per_metre(setup.hydraulics, spec.open_loop_gain_rad_s) * k_p)
     ad, *_ = cont2discrete((cl.a, cl.b, cl.c, cl.d), h, method="zoh")
     return np.linalg.eigvals(ad)
+
+
+def closed_loop_modes_with_dpf(ss: StateSpace, k_i: float, k_dpf: float, tau: float):
+    """Modes (0-400 rad/s) of the continuous proportional rod loop i = k_i (X_c - X_p) with dynamic
+    pressure feedback i -= k_i K_dpf tau s/(tau s + 1) P_L (Fig. 13), or None if unstable."""
+    from sim.linearize import complex_modes
+
+    a, b = ss.a, ss.b[:, 0]
+    c_x, c_p = ss.c[ss.output_row("x_p")], ss.c[ss.output_row("p_load")]
+    n = a.shape[0]
+    acl = np.zeros((n + 1, n + 1))  # extra state: the high-pass filter's low-pass part z' = (P_L - z)/tau
+    acl[:n, :n] = a + np.outer(b, k_i * (-c_x - k_dpf * c_p))
+    acl[:n, n] = b * k_i * k_dpf
+    acl[n, :n], acl[n, n] = c_p / tau, -1.0 / tau
+    ev = np.linalg.eigvals(acl)
+    return None if np.any(ev.real > 0) else complex_modes(ev)

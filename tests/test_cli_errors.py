@@ -132,3 +132,18 @@ def test_compare_missing_columns(tmp_path):
     bad = tmp_path / "m.csv"
     bad.write_text("omega_rad_s,gain\n10,0\n20,0\n")  # synthetic
     _assert_bad_input(gimbal("compare", "--measured", bad, "--simulated", bad), "amplitude_db")
+
+
+def test_interrupted_sweep_leaves_no_half_written_output(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "sim.cli", "sweep", "--frequencies", "2,20", "--out", str(out)],
+                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)  # inside the simulation (the 2 rad/s point alone needs ~10 s)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert not (out / "frequency_response.csv").exists() and not (out / "run.json").exists()

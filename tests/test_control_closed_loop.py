@@ -63,3 +63,22 @@ def test_uncompensated_resonance_exceeds_low_frequency_level(fig14_sweeps):
 def test_paper_preset_suppresses_the_resonances(fig14_sweeps):
     a = 20 * np.log10(np.abs(fig14_sweeps["paper"].responses["x_l1"]))
     assert a[1:].max() <= a[0] - 3.0  # at least 3 dB below the 2 rad/s level
+
+
+def test_dpf_preset_damps_the_first_composite_mode(setup6):
+    """The dpf preset (Fig. 13) on the linearized plant: first mode damping at least doubled, and the
+    nonlinear co-simulation with it settles a step."""
+    from sim.linear_loop import closed_loop_modes_with_dpf, current_per_metre
+    from sim.linearize import plant_state_space
+
+    spec = select_preset(setup6.config.control, "dpf")
+    ss = plant_state_space(setup6.plant, setup6.hydraulics)
+    k_i = current_per_metre(setup6.hydraulics, spec.open_loop_gain_rad_s)
+    plain = closed_loop_modes_with_dpf(ss, k_i, 0.0, spec.dpf.tau_s)
+    fed = closed_loop_modes_with_dpf(ss, k_i, spec.dpf.k_dpf_m_per_pa, spec.dpf.tau_s)
+    assert fed is not None
+    first = lambda ms: min((m for m in ms if 55 < m.omega_rad_s < 80), key=lambda m: m.omega_rad_s)  # noqa: E731
+    assert first(fed).zeta >= 2 * first(plain).zeta
+    ts, x_c = _step(setup6, spec, duration=1.5)
+    x = ts["x_p"][:, 0]
+    assert np.ptp(x[ts.time > 1.0]) < 0.002 * x_c  # settled, no sustained oscillation
