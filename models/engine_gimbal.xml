@@ -12,13 +12,13 @@
 
   Calibrated against Table 4 (6th-order load model); linearized MuJoCo + hydraulics, target -> achieved:
     structural pole 1    70.00 ->   69.32 rad/s   zeta 0.050 -> 0.041
-    structural pole 2   100.00 ->  100.73 rad/s   zeta 0.140 -> 0.130
-    structural pole 3   158.00 ->  156.12 rad/s   zeta 0.190 -> 0.191
-    structural zero 1    80.00 ->   80.04 rad/s   zeta 0.032 -> 0.038
-    structural zero 2   130.00 ->  130.72 rad/s   zeta 0.090 -> 0.077
-    composite pole 1     67.00 ->   67.56 rad/s   zeta 0.055 -> 0.057
-    composite pole 2     85.00 ->   84.56 rad/s   zeta 0.150 -> 0.123
-    composite pole 3    145.00 ->  145.92 rad/s   zeta 0.100 -> 0.125
+    structural pole 2   100.00 ->  100.74 rad/s   zeta 0.140 -> 0.130
+    structural pole 3   158.00 ->  156.12 rad/s   zeta 0.190 -> 0.190
+    structural zero 1    80.00 ->   80.05 rad/s   zeta 0.032 -> 0.038
+    structural zero 2   130.00 ->  130.63 rad/s   zeta 0.090 -> 0.077
+    composite pole 1     67.00 ->   67.57 rad/s   zeta 0.055 -> 0.057
+    composite pole 2     85.00 ->   84.55 rad/s   zeta 0.150 -> 0.124
+    composite pole 3    145.00 ->  146.02 rad/s   zeta 0.100 -> 0.125
   Values below marked 'calibrated' are outputs of that fit; comments give each derived number.
 -->
 <mujoco model="engine_gimbal">
@@ -36,11 +36,11 @@
     <text name="measured_body" data="nozzle"/>
     <!-- Calibrated with the structure (sim/calibrate.py): oil column K_h = beta A_p^2 (1/V_A + 1/V_B),
          V_A = V_B = dead volume + A_p * half stroke at mid-stroke. -->
-    <numeric name="hydraulics_dead_volume_m3" data="0.000696568281"/>
-    <numeric name="hydraulics_internal_leakage_m3_s_pa" data="1.90148756e-12"/>
+    <numeric name="hydraulics_dead_volume_m3" data="0.000695094721"/>
+    <numeric name="hydraulics_internal_leakage_m3_s_pa" data="1.90641888e-12"/>
     <!-- Piston seal and guide viscous friction B_v: damps the rod's motion relative to the cylinder,
          hence the composite modes but not the blocked-rod structural ones. -->
-    <numeric name="hydraulics_viscous_friction_n_s_m" data="27487.9865"/>
+    <numeric name="hydraulics_viscous_friction_n_s_m" data="27845.1516"/>
     <!-- Structural calibration order (Table 3: 4, Table 4: 6). -->
     <numeric name="structural_order" data="6"/>
   </custom>
@@ -95,52 +95,55 @@
     </body>
 
     <!-- Engine head on the gimbal.  Total inertia about the gimbal J = 1304 kg m^2 (Table 1):
-         head 39.96 kg m^2 about its centre of mass + m r^2 of each body; total mass 1865.5 kg. -->
+         head 39.97 kg m^2 about its centre of mass + m r^2 of each body; total mass 1873.7 kg. -->
     <body name="engine_head" pos="0 0 0">
-      <joint name="gimbal" type="hinge" axis="0 1 0" damping="17228.5244"/>
-      <!-- Centre of mass x = -sum(m_i x_i)/m_head = 0.5012 m: the engine's centre of mass lies on the gimbal's vertical. -->
-      <inertial pos="0.501152763 0 -0.15" mass="300" diaginertia="39.9625772 39.9625772 19.9812886"/>
+      <!-- Gimbal bearing and propellant-inlet bellows losses (calibrated): 1.74e+04 N m s/rad. -->
+      <joint name="gimbal" type="hinge" axis="0 1 0" damping="17397.6564"/>
+      <!-- Centre of mass x = -sum(m_i x_i)/m_head = 0.5014 m: the engine's centre of mass lies on the gimbal's vertical. -->
+      <inertial pos="0.501423528 0 -0.15" mass="300" diaginertia="39.9676654 39.9676654 19.9838327"/>
       <geom name="head_dome" class="visual_metal" type="sphere" size="0.25" pos="0 0 -0.1"/>
       <geom name="clevis_arm" class="visual_frame" type="box" size="0.4225 0.05 0.04" pos="0.4225 0 0"/>
       <site name="clevis" class="anchor" pos="0.845 0 0"/>
 
-      <!-- nozzle: m = 1064.35543 kg, pitch inertia 586.827632 kg m^2 about its centre of mass,
-           centre of mass -0.765732881 m below the hinge; about the hinge j = I + m d^2 = 1211 kg m^2.
-           Mount stiffness k = 5.96067e+06 N m/rad, damping 6175.97 N m s/rad: alone, with the
-           head clamped, sqrt(k/j) = 70.16 rad/s and zeta = b / (2 sqrt(k j)) = 0.036. -->
-      <body name="nozzle" pos="0 0 -1.01237027">
-        <joint name="nozzle_mount" class="compliant_mount" stiffness="5960671.13" damping="6175.96572"/>
-        <inertial pos="0 0 0.765732881" mass="1064.35543" diaginertia="586.827632 586.827632 293.413816"/>
-        <geom name="nozzle_chamber" class="visual_metal" type="cylinder" size="0.22 0.35" pos="0 0 0.462370269"/>
-        <geom name="nozzle_throat" class="visual_metal" type="cylinder" size="0.13 0.1" pos="0 0 0.0323702688"/>
-        <geom name="nozzle_bell" class="visual_nozzle" type="mesh" mesh="bell" pos="0 0 -0.0376297312"/>
-        <site name="nozzle_duct_port" class="anchor" pos="-0.25 0 0.722006591"/>
-        <site name="nozzle_exit" class="anchor" pos="0 0 -1.23762973"/>
+      <!-- nozzle (calibrated): m = 1072.30018 kg, pitch inertia 585.67174 kg m^2 about its centre of
+           mass, which sits 0.7643 m above the hinge (hinge = the mount's elastic centre);
+           about the hinge j = I + m d^2 = 1212 kg m^2.  Mount stiffness k = 5.95586e+06 N m/rad,
+           damping 6174.75 N m s/rad: alone, with the head clamped, sqrt(k/j) = 70.10 rad/s and
+           zeta = b / (2 sqrt(k j)) = 0.036. -->
+      <body name="nozzle" pos="0 0 -1.01183326">
+        <joint name="nozzle_mount" class="compliant_mount" stiffness="5955857.56" damping="6174.75407"/>
+        <inertial pos="0 0 0.764333014" mass="1072.30018" diaginertia="585.67174 585.67174 292.83587"/>
+        <geom name="nozzle_chamber" class="visual_metal" type="cylinder" size="0.22 0.35" pos="0 0 0.461833256"/>
+        <geom name="nozzle_throat" class="visual_metal" type="cylinder" size="0.13 0.1" pos="0 0 0.0318332556"/>
+        <geom name="nozzle_bell" class="visual_nozzle" type="mesh" mesh="bell" pos="0 0 -0.0381667444"/>
+        <site name="nozzle_duct_port" class="anchor" pos="-0.25 0 0.712613126"/>
+        <site name="nozzle_exit" class="anchor" pos="0 0 -1.23816674"/>
       </body>
-      <!-- turbopump: m = 501.152763 kg, pitch inertia 39.4146418 kg m^2 about its centre of mass,
-           centre of mass -0.395421883 m below the hinge; about the hinge j = I + m d^2 = 117.8 kg m^2.
-           Mount stiffness k = 734560 N m/rad, damping 245.168 N m s/rad: alone, with the
-           head clamped, sqrt(k/j) = 78.97 rad/s and zeta = b / (2 sqrt(k j)) = 0.013. -->
-      <body name="turbopump" pos="-0.3 0 -1.33863435">
-        <joint name="turbopump_mount" class="compliant_mount" stiffness="734559.926" damping="245.16802"/>
-        <inertial pos="0 0 0.395421883" mass="501.152763" diaginertia="39.4146418 39.4146418 19.7073209"/>
-        <geom name="turbopump_housing" class="visual_pump" type="cylinder" size="0.16 0.3" pos="-0.15 0 0.588634346"/>
-        <geom name="turbopump_turbine" class="visual_pump" type="cylinder" size="0.19 0.07" pos="-0.15 0 0.238634346"/>
-        <site name="turbopump_duct_port" class="anchor" pos="-0.2 0 1.04827067"/>
+      <!-- turbopump (calibrated): m = 501.423528 kg, pitch inertia 39.37194 kg m^2 about its centre of
+           mass, which sits 0.3972 m above the hinge (hinge = the mount's elastic centre);
+           about the hinge j = I + m d^2 = 118.5 kg m^2.  Mount stiffness k = 768179 N m/rad,
+           damping 237.237 N m s/rad: alone, with the head clamped, sqrt(k/j) = 80.52 rad/s and
+           zeta = b / (2 sqrt(k j)) = 0.012. -->
+      <body name="turbopump" pos="-0.3 0 -1.3403322">
+        <joint name="turbopump_mount" class="compliant_mount" stiffness="768179.181" damping="237.23735"/>
+        <inertial pos="0 0 0.397218762" mass="501.423528" diaginertia="39.37194 39.37194 19.68597"/>
+        <geom name="turbopump_housing" class="visual_pump" type="cylinder" size="0.16 0.3" pos="-0.15 0 0.590332201"/>
+        <geom name="turbopump_turbine" class="visual_pump" type="cylinder" size="0.19 0.07" pos="-0.15 0 0.240332201"/>
+        <site name="turbopump_duct_port" class="anchor" pos="-0.2 0 1.04111207"/>
       </body>
     </body>
   </worldbody>
 
   <tendon>
-    <!-- Rod end: rod eye, clevis and bracket in series, k = 2.22526e+07 N/m, b = 66527.6 N s/m
+    <!-- Rod end: rod eye, clevis and bracket in series, k = 2.22042e+07 N/m, b = 65962.8 N s/m
          (calibrated); blocked-rod stiffness seen at the clevis. -->
-    <spatial name="rod_end" class="link" stiffness="22252570.3" damping="66527.6067" springlength="0.25">
+    <spatial name="rod_end" class="link" stiffness="22204238.7" damping="65962.7947" springlength="0.25">
       <site site="rod_eye"/>
       <site site="clevis"/>
     </spatial>
-    <!-- Propellant ducts between turbopump and chamber: a horizontal link at z = -0.290363678 m with
-         k = 904435 N/m and b = 1503.67 N s/m (calibrated). -->
-    <spatial name="ducts" class="duct" stiffness="904434.742" damping="1503.66578">
+    <!-- Propellant ducts between turbopump and chamber: a horizontal link at z = -0.299220129 m with
+         k = 902866 N/m and b = 1546.11 N s/m (calibrated). -->
+    <spatial name="ducts" class="duct" stiffness="902865.658" damping="1546.10647">
       <site site="nozzle_duct_port"/>
       <site site="turbopump_duct_port"/>
     </spatial>

@@ -33,11 +33,11 @@
     <text name="measured_body" data="nozzle"/>
     <!-- Calibrated with the structure (sim/calibrate.py): oil column K_h = beta A_p^2 (1/V_A + 1/V_B),
          V_A = V_B = dead volume + A_p * half stroke at mid-stroke. -->
-    <numeric name="hydraulics_dead_volume_m3" data="0.00051724905"/>
-    <numeric name="hydraulics_internal_leakage_m3_s_pa" data="4.89059373e-21"/>
+    <numeric name="hydraulics_dead_volume_m3" data="0.000517207971"/>
+    <numeric name="hydraulics_internal_leakage_m3_s_pa" data="9.35353268e-20"/>
     <!-- Piston seal and guide viscous friction B_v: damps the rod's motion relative to the cylinder,
          hence the composite modes but not the blocked-rod structural ones. -->
-    <numeric name="hydraulics_viscous_friction_n_s_m" data="29960.7735"/>
+    <numeric name="hydraulics_viscous_friction_n_s_m" data="29963.8228"/>
     <!-- Structural calibration order (Table 3: 4, Table 4: 6). -->
     <numeric name="structural_order" data="4"/>
   </custom>
@@ -92,34 +92,36 @@
     </body>
 
     <!-- Engine head on the gimbal.  Total inertia about the gimbal J = 1304 kg m^2 (Table 1):
-         head 631.1 kg m^2 about its centre of mass + m r^2 of each body; total mass 1165.5 kg. -->
+         head 643.5 kg m^2 about its centre of mass + m r^2 of each body; total mass 1134.8 kg. -->
     <body name="engine_head" pos="0 0 0">
-      <joint name="gimbal" type="hinge" axis="0 1 0" damping="15405.1307"/>
+      <!-- Gimbal bearing and propellant-inlet bellows losses (calibrated): 1.54e+04 N m s/rad. -->
+      <joint name="gimbal" type="hinge" axis="0 1 0" damping="15403.875"/>
       <!-- Centre of mass x = -sum(m_i x_i)/m_head = -0.0000 m: the engine's centre of mass lies on the gimbal's vertical. -->
-      <inertial pos="-0 0 -0.15" mass="300" diaginertia="631.141336 631.141336 315.570668"/>
+      <inertial pos="-0 0 -0.15" mass="300" diaginertia="643.547603 643.547603 321.773802"/>
       <geom name="head_dome" class="visual_metal" type="sphere" size="0.25" pos="0 0 -0.1"/>
       <geom name="clevis_arm" class="visual_frame" type="box" size="0.4225 0.05 0.04" pos="0.4225 0 0"/>
       <site name="clevis" class="anchor" pos="0.845 0 0"/>
 
-      <!-- nozzle: m = 865.528384 kg, pitch inertia 609.944865 kg m^2 about its centre of mass,
-           centre of mass -1.14965836 m below the hinge; about the hinge j = I + m d^2 = 1754 kg m^2.
-           Mount stiffness k = 8.93223e+06 N m/rad, damping 8101.31 N m s/rad: alone, with the
-           head clamped, sqrt(k/j) = 71.36 rad/s and zeta = b / (2 sqrt(k j)) = 0.032. -->
-      <body name="nozzle" pos="0 0 -1.40439275">
-        <joint name="nozzle_mount" class="compliant_mount" stiffness="8932232.89" damping="8101.30712"/>
-        <inertial pos="0 0 1.14965836" mass="865.528384" diaginertia="609.944865 609.944865 304.972433"/>
-        <geom name="nozzle_chamber" class="visual_metal" type="cylinder" size="0.22 0.35" pos="0 0 0.854392751"/>
-        <geom name="nozzle_throat" class="visual_metal" type="cylinder" size="0.13 0.1" pos="0 0 0.424392751"/>
-        <geom name="nozzle_bell" class="visual_nozzle" type="mesh" mesh="bell" pos="0 0 0.354392751"/>
-        <site name="nozzle_exit" class="anchor" pos="0 0 -0.845607249"/>
+      <!-- nozzle (calibrated): m = 834.761414 kg, pitch inertia 601.531671 kg m^2 about its centre of
+           mass, which sits 1.175 m above the hinge (hinge = the mount's elastic centre);
+           about the hinge j = I + m d^2 = 1753 kg m^2.  Mount stiffness k = 8.92873e+06 N m/rad,
+           damping 8098.58 N m s/rad: alone, with the head clamped, sqrt(k/j) = 71.36 rad/s and
+           zeta = b / (2 sqrt(k j)) = 0.032. -->
+      <body name="nozzle" pos="0 0 -1.42462386">
+        <joint name="nozzle_mount" class="compliant_mount" stiffness="8928728.61" damping="8098.57914"/>
+        <inertial pos="0 0 1.17462832" mass="834.761414" diaginertia="601.531671 601.531671 300.765836"/>
+        <geom name="nozzle_chamber" class="visual_metal" type="cylinder" size="0.22 0.35" pos="0 0 0.874623858"/>
+        <geom name="nozzle_throat" class="visual_metal" type="cylinder" size="0.13 0.1" pos="0 0 0.444623858"/>
+        <geom name="nozzle_bell" class="visual_nozzle" type="mesh" mesh="bell" pos="0 0 0.374623858"/>
+        <site name="nozzle_exit" class="anchor" pos="0 0 -0.825376142"/>
       </body>
     </body>
   </worldbody>
 
   <tendon>
-    <!-- Rod end: rod eye, clevis and bracket in series, k = 1.6282e+07 N/m, b = 47161.1 N s/m
+    <!-- Rod end: rod eye, clevis and bracket in series, k = 1.62823e+07 N/m, b = 47162.8 N s/m
          (calibrated); blocked-rod stiffness seen at the clevis. -->
-    <spatial name="rod_end" class="link" stiffness="16282003.5" damping="47161.1063" springlength="0.25">
+    <spatial name="rod_end" class="link" stiffness="16282337.7" damping="47162.7524" springlength="0.25">
       <site site="rod_eye"/>
       <site site="clevis"/>
     </spatial>

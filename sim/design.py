@@ -157,11 +157,13 @@ def mjcf_text(d: EngineDesign, model_name: str, header_comment: str = "") -> str
             sites = f'\n        <site name="{s.name}_duct_port" class="anchor" pos="{_g(port_x)} 0 {_g(d.duct_z - s.hinge_z)}"/>'
         if s.name == "nozzle":
             sites += f'\n        <site name="nozzle_exit" class="anchor" pos="0 0 {_g(-2.25 - s.hinge_z)}"/>'
+        where = f"{abs(drop):.4g} m {'below' if drop >= 0 else 'above'} the hinge"
         satellites_xml.append(f"""
-      <!-- {s.name}: m = {_g(s.mass)} kg, pitch inertia {_g(s.inertia)} kg m^2 about its centre of mass,
-           centre of mass {_g(drop)} m below the hinge; about the hinge j = I + m d^2 = {j_hinge:.4g} kg m^2.
-           Mount stiffness k = {s.stiffness:.6g} N m/rad, damping {s.damping:.6g} N m s/rad: alone, with the
-           head clamped, sqrt(k/j) = {w_clamped:.2f} rad/s and zeta = b / (2 sqrt(k j)) = {zeta_clamped:.3f}. -->
+      <!-- {s.name} (calibrated): m = {_g(s.mass)} kg, pitch inertia {_g(s.inertia)} kg m^2 about its centre of
+           mass, which sits {where} (hinge = the mount's elastic centre);
+           about the hinge j = I + m d^2 = {j_hinge:.4g} kg m^2.  Mount stiffness k = {s.stiffness:.6g} N m/rad,
+           damping {s.damping:.6g} N m s/rad: alone, with the head clamped, sqrt(k/j) = {w_clamped:.2f} rad/s and
+           zeta = b / (2 sqrt(k j)) = {zeta_clamped:.3f}. -->
       <body name="{s.name}" pos="{_g(s.hinge_x)} 0 {_g(s.hinge_z)}">
         <joint name="{s.joint}" class="compliant_mount" stiffness="{_g(s.stiffness)}" damping="{_g(s.damping)}"/>
         <inertial pos="0 0 {_g(-drop)}" mass="{_g(s.mass)}" diaginertia="{_diag(s.inertia)}"/>
@@ -256,6 +258,7 @@ def mjcf_text(d: EngineDesign, model_name: str, header_comment: str = "") -> str
     <!-- Engine head on the gimbal.  Total inertia about the gimbal J = {_g(d.total_inertia)} kg m^2 (Table 1):
          head {head_ixx:.4g} kg m^2 about its centre of mass + m r^2 of each body; total mass {d.total_mass:.5g} kg. -->
     <body name="engine_head" pos="0 0 0">
+      <!-- Gimbal bearing and propellant-inlet bellows losses (calibrated): {d.gimbal_damping:.4g} N m s/rad. -->
       <joint name="gimbal" type="hinge" axis="0 1 0" damping="{_g(d.gimbal_damping)}"/>
       <!-- Centre of mass x = -sum(m_i x_i)/m_head = {d.head_com_x:.4f} m: the engine's centre of mass lies on the gimbal's vertical. -->
       <inertial pos="{_g(d.head_com_x)} 0 {_g(d.head_com_z)}" mass="{_g(d.head_mass)}" diaginertia="{_diag(head_ixx)}"/>

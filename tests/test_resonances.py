@@ -53,7 +53,7 @@ def test_open_loop_fit_gives_composite_resonances(dense):
 
 
 def test_structural_fit_gives_poles_and_zeros(dense):
-    """X_L1/X_p: one extra zero pair absorbs the real zero of the rod-end damper (k_r/b_r ~ 300 rad/s)."""
+    """X_L1/X_p: one extra zero pair absorbs the real zero near 340 rad/s (mostly the rod-end damper)."""
     t, res = dense
     n = len(t["poles"])
     start = (_guess(t["poles"], 0.1), _guess(t["zeros"], 0.05) + [(2000.0, 2.0)], 1.0)
