@@ -57,9 +57,13 @@ def derivatives(state: HydraulicState, inputs: HydraulicInputs, params: Hydrauli
 
 def rod_force(state: HydraulicState, rod_velocity, params: HydraulicParams):
     """Net force on the rod, N (positive extends): pressure force minus viscous and Coulomb friction."""
-    friction = (params.viscous_friction * rod_velocity
-                + params.coulomb_friction * np.tanh(rod_velocity / params.coulomb_velocity))
-    return params.piston_area * (state.p_a - state.p_b) - friction
+    return piston_force(state.p_a, state.p_b, rod_velocity, params)
+
+
+def piston_force(p_a, p_b, rod_velocity, params: HydraulicParams):
+    """`rod_force` on bare arrays: A_p (P_A - P_B) - B_v v - F_c tanh(v / v_c), N."""
+    return (params.piston_area * (p_a - p_b) - params.viscous_friction * rod_velocity
+            - params.coulomb_friction * np.tanh(rod_velocity / params.coulomb_velocity))
 
 
 def rest_pressure(params: HydraulicParams, supply_pressure: float | None = None) -> float:

@@ -180,8 +180,10 @@ def build_parser() -> argparse.ArgumentParser:
     sw.set_defaults(func=cmd_sweep)
 
     from sim.compare import add_compare_parser
+    from sim.identify import add_identify_parser
 
     add_compare_parser(sub)
+    add_identify_parser(sub)
     return p
 
 

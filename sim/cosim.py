@@ -21,8 +21,8 @@ from typing import Callable, Protocol
 import mujoco
 import numpy as np
 
-from hydraulics import (HydraulicInputs, HydraulicParams, HydraulicState, Stepper, holding_state,
-                        rest_state, rod_force)
+from hydraulics import HydraulicParams, HydraulicState, Stepper, holding_state, rest_state, rod_force
+from hydraulics.actuator import piston_force
 from sim.linear_loop import current_per_metre
 from sim.model import Plant
 from sim.plant import static_rod_force
@@ -191,14 +191,12 @@ class CoSimulation:
                 row = self._record(rec, times, row, x_c, p_s_arr)
             hs = self.hstate
             spool, rate, p_a, p_b = hs.spool, hs.spool_rate, hs.p_a, hs.p_b
-            area, b_v, f_c, v_c = hyd.piston_area, hyd.viscous_friction, hyd.coulomb_friction, hyd.coulomb_velocity
             advance, current = self.stepper.advance, self.current
             for _ in range(self.substeps):
                 if record_every_step:
                     self.hstate = HydraulicState(spool, rate, p_a, p_b)
                     row = self._record(rec, times, row, x_c, p_s_arr)
-                vel = qvel[rv]
-                ctrl[act] = area * (p_a - p_b) - b_v * vel - f_c * np.tanh(vel / v_c)  # = hydraulics.rod_force
+                ctrl[act] = piston_force(p_a, p_b, qvel[rv], hyd)
                 mujoco.mj_step(m, d)
                 self.time += self.dt
                 p_s = self.supply(self.time)
@@ -208,7 +206,6 @@ class CoSimulation:
                     for key, val in flows.items():
                         rec[f"q_{key}"][row - 1] = val
             self.hstate = HydraulicState(spool, rate, p_a, p_b)
-            p_s_arr = np.full(n, self.supply(self.time))
             self.time = t_cycle + self.h
             if on_cycle is not None:
                 on_cycle(k + 1, cycles)

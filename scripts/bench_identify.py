@@ -1,0 +1,77 @@
+"""Benchmark of the full factor search (sim.identify.full_factor_search) against a plain Python loop.
+
+Synthetic data: the paper's Table 3 / Table 4 models evaluated at the Table 2 frequencies and their
+peaks and bottoms (not measured).  Prints wall times and the peak memory of the vectorized search;
+the loop is timed on a random sample of the same candidates and scaled to the full grid.
+Run: /work/venv/bin/python scripts/bench_identify.py
+"""
+
+from __future__ import annotations
+
+import math
+import resource
+import time
+import tracemalloc
+
+import numpy as np
+
+from sim.frf import TABLE2_TOLERANCES
+from sim.identify import FactorGrid, SearchPoints, full_factor_search, loop_factor_search, model_amplitude_db
+
+
+def points(poles, zeros, comp_w, weights) -> SearchPoints:
+    w = np.concatenate([TABLE2_TOLERANCES.omega_rad_s, comp_w])
+    return SearchPoints(w, model_amplitude_db(w, poles, zeros), TABLE2_TOLERANCES.amplitude_tol_db,
+                        np.asarray(weights))
+
+
+def zgrid(lo, hi, step=0.001):
+    return np.round(lo + step * np.arange(int(round((hi - lo) / step)) + 1), 6)
+
+
+def sample(pg, zg, n, rng):
+    out = []
+    for _ in range(n):
+        poles = [(g.omega_rad_s[0], float(rng.choice(g.zeta))) for g in pg]
+        zeros = [(g.omega_rad_s[0], float(rng.choice(g.zeta))) for g in zg]
+        out.append((poles, zeros))
+    return out
+
+
+def bench(name, pts, pg, zg, n_loop, rng):
+    n = math.prod(g.size for g in pg + zg)
+    tracemalloc.start()
+    t = time.perf_counter()
+    res = full_factor_search(pts, pg, zg)
+    dt = time.perf_counter() - t
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    cands = sample(pg, zg, n_loop, rng)
+    t = time.perf_counter()
+    loop_factor_search(pts, cands)
+    dl = (time.perf_counter() - t) / n_loop * n
+    print(f"{name}: {n:,} candidates  vectorized {dt:.3f} s (numpy peak {peak / 2**20:.0f} MiB)  "
+          f"plain loop {dl:.1f} s (scaled from {n_loop:,})  speed-up {dl / dt:.0f}x  "
+          f"within tolerance {res.candidates_within_tolerance:,}; best poles {res.poles} zeros {res.zeros}")
+
+
+def main():
+    rng = np.random.default_rng(0)
+    p4, z4 = [(70.0, 0.05), (100.0, 0.186)], [(80.0, 0.034)]
+    pts4 = points(p4, z4, [70.0, 80.0, 100.0], [0.5, 0.2, 0.3])
+    pg4 = [FactorGrid([70.0], zgrid(0.03, 0.06)), FactorGrid([100.0], zgrid(0.10, 0.20))]
+    zg4 = [FactorGrid([80.0], zgrid(0.01, 0.04))]
+    full_factor_search(pts4, pg4, zg4)  # warm-up
+    bench("4th order, 31 x 101 x 31", pts4, pg4, zg4, 20_000, rng)
+    p6, z6 = [(70.0, 0.05), (100.0, 0.14), (158.0, 0.19)], [(80.0, 0.032), (130.0, 0.09)]
+    pts6 = points(p6, z6, [70.0, 80.0, 100.0, 130.0, 158.0], [0.35, 0.15, 0.20, 0.15, 0.15])
+    pg6 = [FactorGrid([70.0], zgrid(0.04, 0.065)), FactorGrid([100.0], zgrid(0.125, 0.150)),
+           FactorGrid([158.0], zgrid(0.175, 0.200))]
+    zg6 = [FactorGrid([80.0], zgrid(0.020, 0.043)), FactorGrid([130.0], zgrid(0.078, 0.101))]
+    bench("6th order, 26^3 x 24^2", pts6, pg6, zg6, 20_000, rng)
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"process peak resident memory {rss:.0f} MiB")
+
+
+if __name__ == "__main__":
+    main()
