@@ -146,6 +146,19 @@ def cmd_sweep(args) -> int:
     return EXIT_OK
 
 
+def cmd_simulate(args) -> int:
+    from sim.io import write_atomic
+    from sim.scenarios import DEFAULT_AMPLITUDE_DEG, Scenario, run_scenario, scenario_csv_text
+
+    amp = DEFAULT_AMPLITUDE_DEG[args.scenario] if args.amplitude_deg is None else args.amplitude_deg
+    sc = Scenario(args.scenario, args.duration_s, amp, args.frequency_rad_s)
+    ts = run_scenario(sc, args.model, args.config, args.controller)
+    out = Path(args.out) if args.out else Path("runs") / f"{args.scenario}.csv"
+    write_atomic(out, scenario_csv_text(ts))
+    print(f"wrote {out} ({len(ts.time)} rows, {sc.duration_s} s simulated)")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="gimbal", description="Engine-gimbal thrust-vector-control actuator simulator (SI units inside).",
                 epilog="Exit codes: 0 success, 1 a check failed, 2 bad input.")
@@ -178,6 +191,22 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--amplitude-deg", type=float, default=0.5, help="command amplitude as gimbal angle, deg (default 0.5)")
     sw.add_argument("--out", type=Path, default=None, help="output folder (default: runs/sweep-<date>-<time>)")
     sw.set_defaults(func=cmd_sweep)
+
+    from sim.scenarios import SCENARIOS
+
+    si = sub.add_parser("simulate", parents=[common], help="time-domain scenario, written as CSV",
+                        description="Run one time-domain scenario through the co-simulation and write its signals "
+                                    "(1 kHz, units in the column names) as CSV. Scenarios: "
+                                    + "; ".join(f"{k}: {v}" for k, v in SCENARIOS.items()) + ".")
+    si.add_argument("--scenario", required=True, choices=tuple(SCENARIOS), help="which scenario")
+    si.add_argument("--model", type=Path, default=None, help="MJCF model (default: models/engine_gimbal.xml)")
+    si.add_argument("--controller", default=None, help="controller preset (default: [control] preset of the config)")
+    si.add_argument("--duration-s", type=float, default=2.0, help="simulated time, s (default 2)")
+    si.add_argument("--amplitude-deg", type=float, default=None,
+                    help="command amplitude as gimbal angle, deg (default: 1 step/startup, 0.5 sine/pressure-loss, 10 stroke-end)")
+    si.add_argument("--frequency-rad-s", type=float, default=10.0, help="sine frequency, rad/s (default 10)")
+    si.add_argument("--out", type=Path, default=None, help="CSV file (default: runs/<scenario>.csv)")
+    si.set_defaults(func=cmd_simulate)
 
     from sim.compare import add_compare_parser
     from sim.identify import add_identify_parser
