@@ -17,7 +17,6 @@ import argparse
 import time
 
 import mujoco
-import numpy as np
 
 from sim.model import replicate
 from sim.sweep import DEFAULT_FREQUENCIES, run_sweep, sweep_job

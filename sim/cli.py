@@ -107,7 +107,6 @@ def _frequencies(args) -> tuple[float, ...]:
 
 
 def cmd_sweep(args) -> int:
-    import json
     import platform
     import time as _time
 

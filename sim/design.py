@@ -140,8 +140,6 @@ def mjcf_text(d: EngineDesign, model_name: str, header_comment: str = "") -> str
     if d.head_inertia <= 0:
         raise ValueError(f"design: expected a positive head inertia, got {d.head_inertia:.4g} kg m^2")
     R = d.arm
-    nozzle = d.satellite("nozzle")
-    cyl_top = 0.62 + d.half_stroke  # cylinder barrel above the clevis
     rod_eye_z = d.clevis_z + d.rod_end_length
     head_ixx = d.head_inertia
     satellites_xml = []
@@ -178,7 +176,6 @@ def mjcf_text(d: EngineDesign, model_name: str, header_comment: str = "") -> str
       <site site="nozzle_duct_port"/>
       <site site="turbopump_duct_port"/>
     </spatial>"""
-    zeta_note = d.notes.get("summary", "")
     return f"""<!--
 {header_comment.rstrip()}
 -->

@@ -207,7 +207,7 @@ def full_factor_search(points: SearchPoints, pole_grids, zero_grids, chunk_bytes
     n_inner = inner.shape[0]
     per_chunk = max(1, chunk_bytes // (n_inner * k * 8 * 3))
     best_comp, best_idx = math.inf, -1
-    close_ratio, close_comp, close_idx = math.inf, math.inf, -1
+    close_ratio, close_idx = math.inf, -1
     n_within = 0
     for start in range(0, n_outer, per_chunk):
         stop = min(n_outer, start + per_chunk)
@@ -230,7 +230,7 @@ def full_factor_search(points: SearchPoints, pole_grids, zero_grids, chunk_bytes
         elif n_within == 0:
             j = int(np.argmin(ratio))
             if ratio.flat[j] < close_ratio:
-                close_ratio, close_comp, close_idx = float(ratio.flat[j]), float(comp.flat[j]), start * n_inner + j
+                close_ratio, close_idx = float(ratio.flat[j]), start * n_inner + j
     chosen = best_idx if n_within else close_idx
     flat = np.unravel_index(chosen, tuple(sizes))
     picked = [tuple(map(float, v[i])) for v, i in zip(vals, flat)]

@@ -16,8 +16,7 @@ every oscillating closed-loop mode of the linearized loop has decayed to 0.5 % (
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np

@@ -1,7 +1,6 @@
 """Co-simulation of MuJoCo, the hydraulic ODE and a proportional rod loop."""
 
 import numpy as np
-import pytest
 
 from control import ProportionalController
 from sim.cosim import CoSimulation

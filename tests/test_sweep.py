@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sim.errors import InputError
-from sim.sweep import DEFAULT_FREQUENCIES, DENSE_FREQUENCIES, run_sweep, sweep_job
+from sim.sweep import DEFAULT_FREQUENCIES, run_sweep, sweep_job
 
 from tests.conftest import MODEL_4TH, MODEL_6TH, REPO
 
