@@ -16,28 +16,37 @@ from hydraulics.state import HydraulicInputs, HydraulicState
 from hydraulics.valve import SpoolIntegrator, chamber_valve_flows, spool_command
 
 
-def chamber_flows(state: HydraulicState, inputs: HydraulicInputs, params: HydraulicParams) -> dict:
+def flow_terms(spool, p_a, p_b, rod_velocity, supply_pressure, params: HydraulicParams) -> dict:
     """Every volume flow of the chamber balance, m^3/s, as named arrays (positive into the chamber)."""
-    q_a, q_b = chamber_valve_flows(state.spool, state.p_a, state.p_b, inputs.supply_pressure, params)
-    displacement = params.piston_area * inputs.rod_velocity
-    internal = params.internal_leakage * (state.p_a - state.p_b)
+    q_a, q_b = chamber_valve_flows(spool, p_a, p_b, supply_pressure, params)
+    displacement = params.piston_area * rod_velocity
+    internal = params.internal_leakage * (p_a - p_b)
     return {
         "valve_a": q_a,
         "valve_b": q_b,
         "displacement_a": -displacement,
         "displacement_b": displacement,
-        "leakage_a": -internal - params.external_leakage * state.p_a,
-        "leakage_b": internal - params.external_leakage * state.p_b,
+        "leakage_a": -internal - params.external_leakage * p_a,
+        "leakage_b": internal - params.external_leakage * p_b,
     }
 
 
-def pressure_rates(state: HydraulicState, inputs: HydraulicInputs, params: HydraulicParams, flows: dict | None = None):
-    """(dP_A/dt, dP_B/dt) in Pa/s, before the cavitation floor is applied (flows: precomputed chamber_flows)."""
-    f = chamber_flows(state, inputs, params) if flows is None else flows
-    v_a, v_b = params.chamber_volumes(inputs.rod_position)
-    net_a = f["valve_a"] + f["displacement_a"] + f["leakage_a"]
-    net_b = f["valve_b"] + f["displacement_b"] + f["leakage_b"]
+def rates_from_flows(flows: dict, rod_position, params: HydraulicParams):
+    """(dP_A/dt, dP_B/dt) in Pa/s from the flow terms: beta / V times the net flow into each chamber."""
+    v_a, v_b = params.chamber_volumes(rod_position)
+    net_a = flows["valve_a"] + flows["displacement_a"] + flows["leakage_a"]
+    net_b = flows["valve_b"] + flows["displacement_b"] + flows["leakage_b"]
     return params.bulk_modulus * net_a / v_a, params.bulk_modulus * net_b / v_b
+
+
+def chamber_flows(state: HydraulicState, inputs: HydraulicInputs, params: HydraulicParams) -> dict:
+    """`flow_terms` of a state record and its inputs."""
+    return flow_terms(state.spool, state.p_a, state.p_b, inputs.rod_velocity, inputs.supply_pressure, params)
+
+
+def pressure_rates(state: HydraulicState, inputs: HydraulicInputs, params: HydraulicParams):
+    """(dP_A/dt, dP_B/dt) in Pa/s, before the cavitation floor is applied."""
+    return rates_from_flows(chamber_flows(state, inputs, params), inputs.rod_position, params)
 
 
 def derivatives(state: HydraulicState, inputs: HydraulicInputs, params: HydraulicParams) -> HydraulicState:
@@ -108,18 +117,12 @@ class Stepper:
         """`step` on bare arrays (the co-simulation's inner loop): returns (spool, spool_rate, p_a, p_b)."""
         p = self.params
         spool, spool_rate = self._spool.step(spool, spool_rate, spool_command(current, p))
-        q_a, q_b = chamber_valve_flows(spool, p_a, p_b, supply_pressure, p)
-        displacement = p.piston_area * rod_velocity
-        internal = p.internal_leakage * (p_a - p_b)
-        leak_a = -internal - p.external_leakage * p_a
-        leak_b = internal - p.external_leakage * p_b
-        v_a, v_b = p.chamber_volumes(rod_position)
-        k = self.dt * p.bulk_modulus
-        new_a = np.maximum(p_a + k * (q_a - displacement + leak_a) / v_a, p.cavitation_floor)
-        new_b = np.maximum(p_b + k * (q_b + displacement + leak_b) / v_b, p.cavitation_floor)
+        flows = flow_terms(spool, p_a, p_b, rod_velocity, supply_pressure, p)
+        dp_a, dp_b = rates_from_flows(flows, rod_position, p)
+        new_a = np.maximum(p_a + self.dt * dp_a, p.cavitation_floor)
+        new_b = np.maximum(p_b + self.dt * dp_b, p.cavitation_floor)
         if flows_out is not None:
-            flows_out.update(valve_a=q_a, valve_b=q_b, displacement_a=-displacement, displacement_b=displacement,
-                             leakage_a=leak_a, leakage_b=leak_b)
+            flows_out.update(flows)
         return spool, spool_rate, new_a, new_b
 
 

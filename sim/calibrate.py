@@ -153,7 +153,7 @@ def _mode_residuals(got: list[Mode], want) -> np.ndarray:
 
 def residuals(x, start: EngineDesign, fvs, hyd_config, targets: Targets) -> np.ndarray:
     d = unpack(x, start, fvs)
-    prior = PRIOR_WEIGHT * (x - pack(start, fvs)) / np.where([f.log for f in fvs], 1.0, 1.0)
+    prior = PRIOR_WEIGHT * (x - pack(start, fvs))
     head = d.head_inertia
     noz = d.satellite("nozzle")
     com_z = noz.hinge_z - noz.com_drop

@@ -24,7 +24,7 @@ import numpy as np
 from hydraulics import HydraulicParams, HydraulicState, Stepper, holding_state, rest_state, rod_force
 from hydraulics.actuator import piston_force
 from sim.linear_loop import current_per_metre
-from sim.model import Plant
+from sim.model import Plant, pitch_angle
 from sim.plant import static_rod_force
 
 # Signals recorded every control cycle (SI): name -> description with unit
@@ -65,37 +65,31 @@ class ConstantSupply:
 
 
 @dataclass(frozen=True)
-class RampSupply:
-    """Start-up: from `start` to `pressure` linearly over [t0, t0 + duration] (Pa, s)."""
+class SupplyChange:
+    """`start` until t0, then linearly to `end` over `duration`, then `end` (Pa, s): a start-up ramp
+    (start 0, end nominal) or a supply loss (start nominal, end the remaining level)."""
 
-    pressure: float
+    start: float
+    end: float
+    t0: float
     duration: float
-    t0: float = 0.0
-    start: float = 0.0
 
     def __call__(self, t: float) -> float:
         if t <= self.t0:
             return self.start
         if t >= self.t0 + self.duration:
-            return self.pressure
-        return self.start + (self.pressure - self.start) * (t - self.t0) / self.duration
+            return self.end
+        return self.start + (self.end - self.start) * (t - self.t0) / self.duration
 
 
-@dataclass(frozen=True)
-class LossSupply:
-    """Supply loss: `pressure` until t_loss, then down to `level` over `duration` (Pa, s)."""
+def startup_ramp(pressure: float, duration: float) -> SupplyChange:
+    """Supply from zero at t = 0 to `pressure` (Pa) over `duration` (s)."""
+    return SupplyChange(0.0, pressure, 0.0, duration)
 
-    pressure: float
-    t_loss: float
-    level: float
-    duration: float = 0.05
 
-    def __call__(self, t: float) -> float:
-        if t <= self.t_loss:
-            return self.pressure
-        if t >= self.t_loss + self.duration:
-            return self.level
-        return self.pressure + (self.level - self.pressure) * (t - self.t_loss) / self.duration
+def supply_loss(pressure: float, t_loss: float, level: float, duration: float = 0.05) -> SupplyChange:
+    """Supply at `pressure` until t_loss, then down to `level` over `duration` (Pa, s)."""
+    return SupplyChange(pressure, level, t_loss, duration)
 
 
 @dataclass
@@ -156,8 +150,7 @@ class CoSimulation:
     def measured_pitch(self) -> np.ndarray:
         """Pitch of each engine's measured body at the current qpos, rad."""
         mujoco.mj_kinematics(self.plant.model, self.data)
-        xm = self.data.xmat[self._body]
-        return np.arctan2(xm[:, 2], xm[:, 8])
+        return pitch_angle(self.data.xmat[self._body])
 
     def run(self, command: Callable[[float], np.ndarray], duration: float, record_every_step: bool = False,
             on_cycle: Callable[[int, int], None] | None = None) -> TimeSeries:

@@ -21,7 +21,7 @@ angle moves the clevis down, i.e. extends the rod).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -66,7 +66,6 @@ class EngineDesign:
     dead_volume: float = 1.0e-3  # per chamber, m^3 (hydraulic, stored in <custom>)
     internal_leakage: float = 0.0  # m^3/(s Pa) (hydraulic, stored in <custom>)
     viscous_friction: float = 1000.0  # piston seal and guide viscous friction B_v, N s/m (stored in <custom>)
-    notes: dict = field(default_factory=dict, compare=False)  # calibration provenance for comments
 
     def satellite(self, name: str) -> Satellite:
         for s in self.satellites:
@@ -101,11 +100,6 @@ class EngineDesign:
     def clevis_z(self) -> float:
         """The clevis sits level with the gimbal axis at x = R, so the arm is R exactly."""
         return 0.0
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d.pop("notes")
-        return d
 
 
 def _g(v: float) -> str:

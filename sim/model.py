@@ -152,6 +152,7 @@ def replicate(path: str | Path, n: int) -> Plant:
     return plant_from_model(parent.compile(), f"{path} x{n}", prefixes)
 
 
-def pitch_angle(xmat_row: np.ndarray) -> float:
-    """Pitch (rotation about the world y axis) of a body from its 3x3 orientation (row-major 9-vector), rad."""
-    return float(np.arctan2(xmat_row[2], xmat_row[8]))
+def pitch_angle(xmat: np.ndarray):
+    """Pitch (rotation about the world y axis), rad, from row-major 3x3 orientations: one 9-vector, or
+    an (N, 9) array for N bodies."""
+    return np.arctan2(xmat[..., 2], xmat[..., 8])

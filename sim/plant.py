@@ -11,7 +11,7 @@ import numpy as np
 from hydraulics import HydraulicParams, null_point_coefficients
 from sim.config import DEFAULT_MODEL, Config, load_config
 from sim.errors import InputError
-from sim.model import Plant, load_plant, replicate
+from sim.model import GIMBAL_JOINT, Plant, load_plant, replicate
 
 
 @dataclass(frozen=True)
@@ -37,9 +37,7 @@ def load_setup(model_path: str | Path | None = None, config_path: str | Path | N
     path = DEFAULT_MODEL if model_path is None else model_path
     plant = load_plant(path) if n == 1 else replicate(path, n)
     hyd = hydraulics_for(config, plant)
-    dt = plant.model.opt.timestep
-    if abs(dt - config.simulation.physics_step) > 1e-12:
-        plant.model.opt.timestep = config.simulation.physics_step
+    plant.model.opt.timestep = config.simulation.physics_step  # the config's step governs, not the MJCF's
     return Setup(config, plant, hyd)
 
 
@@ -50,7 +48,7 @@ def total_inertia(plant: Plant) -> float:
     mujoco.mj_forward(m, d)
     full = np.zeros((m.nv, m.nv))
     mujoco.mj_fullM(m, d, full)
-    gimbal_dof = m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "gimbal")]
+    gimbal_dof = m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, GIMBAL_JOINT)]
     return float(full[gimbal_dof, gimbal_dof])
 
 

@@ -59,7 +59,7 @@ def run_scenario(sc: Scenario, model=None, config=None, preset=None):
     """Run one scenario on one engine; returns the TimeSeries (signals of shape (n, 1))."""
     from control import CommandLimiter, build_controller, rod_command, select_preset
 
-    from sim.cosim import ConstantSupply, CoSimulation, LossSupply, RampSupply
+    from sim.cosim import ConstantSupply, CoSimulation, startup_ramp, supply_loss
     from sim.plant import load_setup
 
     setup = load_setup(model, config)
@@ -69,7 +69,7 @@ def run_scenario(sc: Scenario, model=None, config=None, preset=None):
         raise InputError(f"scenario duration: expected at least one control cycle ({h} s), got {sc.duration_s!r}")
     spec = select_preset(cfg.control, preset)
     p_s = setup.hydraulics.supply_pressure
-    supply = {"startup": RampSupply(p_s, 0.5), "pressure-loss": LossSupply(p_s, 0.5 * sc.duration_s, 0.4 * p_s)}.get(
+    supply = {"startup": startup_ramp(p_s, 0.5), "pressure-loss": supply_loss(p_s, 0.5 * sc.duration_s, 0.4 * p_s)}.get(
         sc.name, ConstantSupply(p_s))
     theta = np.radians(sc.amplitude_deg)
     arm = setup.plant.arm

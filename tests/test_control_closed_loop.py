@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from control import build_controller, select_preset
-from sim.cosim import CoSimulation, RampSupply
+from sim.cosim import CoSimulation, startup_ramp
 from sim.sweep import run_sweep, sweep_job
 
 from tests.conftest import MODEL_6TH
@@ -36,7 +36,7 @@ def test_supply_ramp_does_not_wind_up_the_integral(setup6):
     """1 deg step at t = 0 while the supply ramps 0 -> 24 MPa over 0.5 s: the Eq. 23 gate keeps the
     overshoot within 1 percentage point of the same run without integrator."""
     spec = select_preset(setup6.config.control, "paper")
-    ramp = RampSupply(setup6.hydraulics.supply_pressure, 0.5)
+    ramp = startup_ramp(setup6.hydraulics.supply_pressure, 0.5)
     with_i, x_c = _step(setup6, spec, ramp, 2.0)
     no_i = dataclasses.replace(spec, pid=dataclasses.replace(spec.pid, k_i_per_s=0.0))
     without_i, _ = _step(setup6, no_i, ramp, 2.0)
