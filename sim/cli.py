@@ -106,34 +106,46 @@ def _frequencies(args) -> tuple[float, ...]:
         raise InputError(f"--frequencies: expected comma-separated numbers in rad/s, got {args.frequencies!r}") from None
 
 
-def cmd_sweep(args) -> int:
-    import platform
+def _run_folder(out: Path | None, kind: str) -> Path:
+    """The output folder of a run: `out`, which must be new or empty, or runs/<kind>-<date>-<time>."""
     import time as _time
+
+    folder = Path(out) if out else Path("runs") / _time.strftime(f"{kind}-%Y%m%d-%H%M%S")
+    if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
+        raise InputError(f"--out: expected a new or empty folder, got {folder}, which "
+                         f"{'is a file' if not folder.is_dir() else 'has files in it'}")
+    return folder
+
+
+def _versions() -> dict:
+    import platform
 
     import mujoco
     import numpy as np
     import scipy
 
+    return {"python": platform.python_version(), "mujoco": mujoco.__version__, "numpy": np.__version__,
+            "scipy": scipy.__version__}
+
+
+def cmd_sweep(args) -> int:
     from sim.bodeplot import bode_plot
     from sim.frf import sweep_csv_text
     from sim.io import dumps, write_atomic
     from sim.sweep import run_sweep, sweep_job, sweep_rows
 
     job = sweep_job(args.model, args.config, args.controller, _frequencies(args), args.amplitude_deg)
-    out = Path(args.out) if args.out else Path("runs") / _time.strftime("sweep-%Y%m%d-%H%M%S")
-    if out.exists() and any(out.iterdir()):
-        raise InputError(f"--out: expected a new or empty folder, got {out} with files in it")
+    out = _run_folder(args.out, "sweep")
     result = run_sweep(job, progress=_progress_bar("sweep"))
     rows = sweep_rows(result)
     csv_text = sweep_csv_text(rows)
     run = {
-        "model": job.model, "config": job.config, "preset": job.preset, "amplitude_deg": job.amplitude_deg,
+        "kind": "sweep", "model": job.model, "config": job.config, "preset": job.preset, "amplitude_deg": job.amplitude_deg,
         "frequencies_rad_s": list(job.frequencies_rad_s), "measure_periods": job.measure_periods,
         "settle_periods": job.settle_periods, "channels_valid": result.valid,
         "wall_time_s": result.wall_time_s, "simulated_time_s": result.simulated_time_s,
         "instance_steps": result.instance_steps,
-        "versions": {"python": platform.python_version(), "mujoco": mujoco.__version__, "numpy": np.__version__,
-                     "scipy": scipy.__version__},
+        "versions": _versions(),
         "data": "synthetic: produced by the simulator, not measured",
     }
     out.mkdir(parents=True, exist_ok=True)
@@ -146,15 +158,29 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    from sim.io import write_atomic
-    from sim.scenarios import DEFAULT_AMPLITUDE_DEG, Scenario, run_scenario, scenario_csv_text
+    from sim.io import dumps, write_atomic
+    from sim.scenarios import (DEFAULT_AMPLITUDE_DEG, SCENARIOS, Scenario, run_scenario, scenario_csv_text,
+                               scenario_summary)
+    from sim.timeplot import scenario_plot
 
     amp = DEFAULT_AMPLITUDE_DEG[args.scenario] if args.amplitude_deg is None else args.amplitude_deg
     sc = Scenario(args.scenario, args.duration_s, amp, args.frequency_rad_s)
-    ts = run_scenario(sc, args.model, args.config, args.controller)
-    out = Path(args.out) if args.out else Path("runs") / f"{args.scenario}.csv"
-    write_atomic(out, scenario_csv_text(ts))
-    print(f"wrote {out} ({len(ts.time)} rows, {sc.duration_s} s simulated)")
+    out = _run_folder(args.out, args.scenario)
+    run = run_scenario(sc, args.model, args.config, args.controller)
+    ts = run.series
+    title = f"{args.scenario}: {Path(run.model).name}, preset {run.preset}, {amp} deg (synthetic)"
+    out.mkdir(parents=True, exist_ok=True)
+    write_atomic(out / "timeseries.csv", scenario_csv_text(ts))
+    scenario_plot(ts, out / "timeseries.png", title=title)
+    info = {
+        "kind": "scenario", "scenario": sc.name, "description": SCENARIOS[sc.name], "model": run.model,
+        "config": None if args.config is None else str(args.config), "preset": run.preset,
+        "duration_s": sc.duration_s, "amplitude_deg": sc.amplitude_deg, "frequency_rad_s": sc.frequency_rad_s,
+        "samples": len(ts.time), "summary": scenario_summary(ts, sc), "versions": _versions(),
+        "data": "synthetic: produced by the simulator, not measured",
+    }
+    write_atomic(out / "run.json", dumps(info))  # last: a folder with run.json is complete
+    print(f"wrote {out}/timeseries.csv, timeseries.png, run.json ({len(ts.time)} rows, {sc.duration_s} s simulated)")
     return EXIT_OK
 
 
@@ -193,9 +219,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     from sim.scenarios import SCENARIOS
 
-    si = sub.add_parser("simulate", parents=[common], help="time-domain scenario, written as CSV",
-                        description="Run one time-domain scenario through the co-simulation and write its signals "
-                                    "(1 kHz, units in the column names) as CSV. Scenarios: "
+    si = sub.add_parser("simulate", parents=[common], help="time-domain scenario: CSV, plot and run.json",
+                        description="Run one time-domain scenario through the co-simulation and write a run folder: "
+                                    "timeseries.csv (1 kHz, units in the column names), timeseries.png and "
+                                    "run.json (parameters and headline figures). Scenarios: "
                                     + "; ".join(f"{k}: {v}" for k, v in SCENARIOS.items()) + ".")
     si.add_argument("--scenario", required=True, choices=tuple(SCENARIOS), help="which scenario")
     si.add_argument("--model", type=Path, default=None, help="MJCF model (default: models/engine_gimbal.xml)")
@@ -204,7 +231,8 @@ def build_parser() -> argparse.ArgumentParser:
     si.add_argument("--amplitude-deg", type=float, default=None,
                     help="command amplitude as gimbal angle, deg (default: 1 step/startup, 0.5 sine/pressure-loss, 10 stroke-end)")
     si.add_argument("--frequency-rad-s", type=float, default=10.0, help="sine frequency, rad/s (default 10)")
-    si.add_argument("--out", type=Path, default=None, help="CSV file (default: runs/<scenario>.csv)")
+    si.add_argument("--out", type=Path, default=None,
+                    help="output folder, new or empty (default: runs/<scenario>-<date>-<time>)")
     si.set_defaults(func=cmd_simulate)
 
     from sim.compare import add_compare_parser

@@ -94,10 +94,14 @@ def supply_loss(pressure: float, t_loss: float, level: float, duration: float = 
 
 @dataclass
 class TimeSeries:
-    """Recorded signals, each an array of shape (n_samples, N); `time` shape (n_samples,), s."""
+    """Recorded signals, each an array of shape (n_samples, N); `time` shape (n_samples,), s.
+
+    qpos (n_samples, model nq), when asked for, is the whole model's joint state at each sample: what a
+    3-D view needs to pose every body (sim.recording)."""
 
     time: np.ndarray
     signals: dict
+    qpos: np.ndarray | None = None
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.signals[name]
@@ -129,6 +133,7 @@ class CoSimulation:
         self._act = np.array([e.actuator for e in plant.engines])
         self._body = np.array([e.measured_body for e in plant.engines])
         self._rod_load = static_rod_force(plant)
+        self._qpos_rec = None
         self.reset()
 
     def reset(self) -> None:
@@ -153,7 +158,7 @@ class CoSimulation:
         return pitch_angle(self.data.xmat[self._body])
 
     def run(self, command: Callable[[float], np.ndarray], duration: float, record_every_step: bool = False,
-            on_cycle: Callable[[int, int], None] | None = None) -> TimeSeries:
+            on_cycle: Callable[[int, int], None] | None = None, record_qpos: bool = False) -> TimeSeries:
         """Advance by `duration` s (a whole number of control cycles); command(t) gives X_c (m, shape (N,)).
 
         Records SIGNALS and the controller's signals every control cycle (or every physics step if
@@ -166,6 +171,7 @@ class CoSimulation:
         names = list(SIGNALS) + [f"control/{k}" for k in self.controller.signals] + (flow_names if record_every_step else [])
         rec = {k: np.empty((rows, n)) for k in names}
         times = np.empty(rows)
+        self._qpos_rec = np.empty((rows, m.nq)) if record_qpos else None
         qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
         rq, rv, act = self._rod_q, self._rod_v, self._act
         row = 0
@@ -202,7 +208,9 @@ class CoSimulation:
             self.time = t_cycle + self.h
             if on_cycle is not None:
                 on_cycle(k + 1, cycles)
-        return TimeSeries(times[:row], {k: v[:row] for k, v in rec.items()})
+        qpos_rec, self._qpos_rec = self._qpos_rec, None
+        return TimeSeries(times[:row], {k: v[:row] for k, v in rec.items()},
+                          None if qpos_rec is None else qpos_rec[:row])
 
     def _record(self, rec, times, row, x_c, p_s_arr) -> int:
         d, rq, rv = self.data, self._rod_q, self._rod_v
@@ -223,4 +231,6 @@ class CoSimulation:
         rec["rod_velocity"][row] = vel
         for key, val in self.controller.signals.items():
             rec[f"control/{key}"][row] = val
+        if self._qpos_rec is not None:
+            self._qpos_rec[row] = d.qpos
         return row + 1

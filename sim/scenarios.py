@@ -55,8 +55,20 @@ class Scenario:
             raise InputError(f"scenario amplitude: expected 0 < |amplitude| < 90 deg, got {self.amplitude_deg!r}")
 
 
-def run_scenario(sc: Scenario, model=None, config=None, preset=None):
-    """Run one scenario on one engine; returns the TimeSeries (signals of shape (n, 1))."""
+@dataclass
+class ScenarioRun:
+    """A scenario's result: the recorded TimeSeries (signals of shape (n, 1), qpos if asked for) and
+    what produced it."""
+
+    scenario: Scenario
+    series: object  # sim.cosim.TimeSeries
+    setup: object  # sim.plant.Setup of the one engine
+    model: str
+    preset: str
+
+
+def run_scenario(sc: Scenario, model=None, config=None, preset=None, record_qpos: bool = False) -> ScenarioRun:
+    """Run one scenario on one engine."""
     from control import CommandLimiter, build_controller, rod_command, select_preset
 
     from sim.cosim import ConstantSupply, CoSimulation, startup_ramp, supply_loss
@@ -82,7 +94,40 @@ def run_scenario(sc: Scenario, model=None, config=None, preset=None):
     limiter = CommandLimiter(cfg.command.stroke_limit, cfg.command.rate_limit, h)
     sim = CoSimulation(setup.plant, setup.hydraulics, build_controller(spec, 1, h), spec.open_loop_gain_rad_s, h,
                        supply, limiter)
-    return sim.run(command, sc.duration_s)
+    ts = sim.run(command, sc.duration_s, record_qpos=record_qpos)
+    return ScenarioRun(sc, ts, setup, str(setup.plant.source), spec.name)
+
+
+def scenario_summary(ts, sc: Scenario) -> dict:
+    """Headline figures of one scenario run (SI, the angles also in deg): what a reviewer checks first."""
+    t, x_c, x_p = ts.time, ts["x_c"][:, 0], ts["x_p"][:, 0]
+    angle = ts["gimbal_angle"][:, 0]
+    p_load = ts["p_a"][:, 0] - ts["p_b"][:, 0]
+    out = {
+        "final_gimbal_angle_deg": float(np.degrees(angle[-1])),
+        "peak_gimbal_angle_deg": float(np.degrees(angle[np.argmax(np.abs(angle))])),
+        "max_abs_rod_error_m": float(np.max(np.abs(x_c - x_p))),
+        "max_abs_load_pressure_pa": float(np.max(np.abs(p_load))),
+        "max_abs_current_a": float(np.max(np.abs(ts["current"][:, 0]))),
+        "max_abs_rod_velocity_m_s": float(np.max(np.abs(ts["rod_velocity"][:, 0]))),
+        "min_supply_pressure_pa": float(np.min(ts["p_supply"][:, 0])),
+    }
+    if sc.name in ("step", "startup", "stroke-end"):
+        target = x_c[-1]
+        band = 0.02 * abs(target)  # 2 % of the step
+        outside = np.flatnonzero(np.abs(x_p - target) > band)
+        if not outside.size:
+            settled = 0.0
+        elif outside[-1] + 1 < len(t):
+            settled = float(t[outside[-1] + 1])
+        else:
+            settled = None  # still outside the band at the end of the run
+        out["rod_settling_time_2pct_s"] = settled
+        out["rod_overshoot_pct"] = float(100.0 * max(0.0, (np.max(x_p * np.sign(target)) - abs(target)) / abs(target)))
+    gate = ts["control/gate_supply"][:, 0]
+    if np.all(np.isfinite(gate)):
+        out["supply_gate_closed_s"] = float(np.sum(gate == 0) * (t[1] - t[0] if len(t) > 1 else 0.0))
+    return out
 
 
 def scenario_csv_text(ts) -> str:

@@ -13,11 +13,12 @@ from tests.conftest import REPO
 
 
 def _run(tmp_path, scenario, *extra):
-    out = tmp_path / f"{scenario}.csv"
+    out = tmp_path / scenario
     r = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", "--scenario", scenario, "--duration-s", "1.0",
                         "--out", str(out), *extra], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    with out.open() as f:
+    assert {p.name for p in out.iterdir()} == {"timeseries.csv", "timeseries.png", "run.json"}
+    with (out / "timeseries.csv").open() as f:
         rows = list(csv.reader(f))
     assert tuple(rows[0]) == tuple(COLUMNS)  # documented columns, units in their names
     data = np.array(rows[1:], dtype=float)
