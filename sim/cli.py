@@ -135,8 +135,13 @@ def cmd_sweep(args) -> int:
     from sim.sweep import run_sweep, sweep_job, sweep_rows
 
     job = sweep_job(args.model, args.config, args.controller, _frequencies(args), args.amplitude_deg)
+    from sim.recording import check_magnify, check_rrd_path
+
     out = _run_folder(args.out, "sweep")
-    result = run_sweep(job, progress=_progress_bar("sweep"))
+    rrd = check_rrd_path(args.rrd) if args.rrd else None
+    check_magnify(args.magnify)
+    trace_omega = _traced_frequency(job, args.rrd_omega) if rrd else None
+    result = run_sweep(job, progress=_progress_bar("sweep"), trace_omega=trace_omega)
     rows = sweep_rows(result)
     csv_text = sweep_csv_text(rows)
     run = {
@@ -154,7 +159,79 @@ def cmd_sweep(args) -> int:
     bode_plot(rows, out / "bode.png", title=f"{Path(job.model).name}, preset {job.preset}, {job.amplitude_deg} deg (synthetic)")
     print(f"wrote {out}/frequency_response.csv, run.json, bode.png  ({run['wall_time_s']:.1f} s wall, "
           f"{run['simulated_time_s']:.1f} s simulated)")
+    if rrd:
+        tr = result.trace
+        note = _recording_note(f"Sweep: {Path(job.model).name}, preset {job.preset}, {job.amplitude_deg} deg", run,
+                               args.magnify, f"the {tr.omega_rad_s:g} rad/s instance (settles for {tr.settle_s:.3g} s, "
+                                             f"then fitted over {tr.measure_s:.3g} s)", bode=True)
+        _write_recording(rrd, series=tr.series, model=_scene_model(job.model), magnify=args.magnify, bode_rows=rows,
+                         markdown=note)
     return EXIT_OK
+
+
+def _traced_frequency(job, wanted: float | None) -> float:
+    """The sweep frequency whose instance a recording shows: `wanted`, or the one nearest the first
+    composite rod-loop resonance of the linearized plant."""
+    import numpy as np
+
+    from sim.linearize import plant_modes, plant_state_space
+    from sim.plant import load_setup
+
+    freqs = np.array(job.frequencies_rad_s)
+    if wanted is not None:
+        if not np.any(np.isclose(freqs, wanted, rtol=1e-9, atol=0.0)):
+            raise InputError(f"--rrd-omega: expected one of the sweep's frequencies "
+                             f"({', '.join(f'{w:g}' for w in freqs)} rad/s), got {wanted!r}")
+        return float(wanted)
+    setup = load_setup(job.model, job.config)
+    modes = plant_modes(plant_state_space(setup.plant, setup.hydraulics)).composite_poles
+    target = modes[0].omega_rad_s if modes else float(np.median(freqs))
+    return float(freqs[np.argmin(np.abs(np.log(freqs / target)))])
+
+
+def _scene_model(model_path):
+    from sim.model import load_mjcf
+
+    return load_mjcf(model_path)
+
+
+def _recording_note(title: str, run: dict, magnify: float, shown: str, bode: bool = False) -> str:
+    """The recording's markdown page: what was run, its results, the parameters, how to read it."""
+    import dataclasses
+
+    from control import select_preset
+    from sim.plant import load_setup
+    from sim.recording import markdown_note
+
+    setup = load_setup(run["model"], run["config"])
+    spec = select_preset(setup.config.control, run["preset"])
+    facts = {k: v for k, v in run.items() if not isinstance(v, dict)}
+    sections = {"what was run": facts}
+    for key in ("summary", "channels_valid"):
+        if isinstance(run.get(key), dict):
+            sections[key.replace("_", " ")] = run[key]
+    sections["hydraulic parameters (SI, see hydraulics/params.py)"] = dataclasses.asdict(setup.hydraulics)
+    sections[f"controller preset {spec.name}"] = {k: v for k, v in dataclasses.asdict(spec).items() if v not in (None, ())}
+    sections["versions"] = run["versions"]
+    sections["how to read it"] = (
+        f"The 3-D views and time series show {shown} on the `sim_time` timeline (s). "
+        + (f"`engine_magnified` scales the compliant mounts' deflection by {magnify:g} (the gimbal and the rod keep "
+           f"their true motion); `engine` is the true motion. " if magnify else "`engine` is the true motion. ")
+        + "Signals are SI (the unit is in each series' name): `command/`, `control/`, `valve/`, `hydraulics/`, "
+          "`actuator/`, `load/`. "
+        + ("Bode data: `bode/<channel>/amplitude_db|phase_deg/<source>` on the timeline `omega_mrad_s` (omega in "
+           "milli-rad/s, exact values), and the same over log10(omega) in the Bode views (grid at 1-2-5 rad/s, "
+           "10 dB, 90 deg). " if bode else "")
+        + "Synthetic: made by the simulator.")
+    return markdown_note(title, sections)
+
+
+def _write_recording(path, **kwargs) -> None:
+    from sim.recording import write_recording
+
+    written = write_recording(path, **kwargs)
+    if written is not None:
+        print(f"wrote {written}")
 
 
 def cmd_simulate(args) -> int:
@@ -165,8 +242,12 @@ def cmd_simulate(args) -> int:
 
     amp = DEFAULT_AMPLITUDE_DEG[args.scenario] if args.amplitude_deg is None else args.amplitude_deg
     sc = Scenario(args.scenario, args.duration_s, amp, args.frequency_rad_s)
+    from sim.recording import check_magnify, check_rrd_path
+
     out = _run_folder(args.out, args.scenario)
-    run = run_scenario(sc, args.model, args.config, args.controller)
+    rrd = check_rrd_path(args.rrd) if args.rrd else None
+    check_magnify(args.magnify)
+    run = run_scenario(sc, args.model, args.config, args.controller, record_qpos=rrd is not None)
     ts = run.series
     title = f"{args.scenario}: {Path(run.model).name}, preset {run.preset}, {amp} deg (synthetic)"
     out.mkdir(parents=True, exist_ok=True)
@@ -181,7 +262,19 @@ def cmd_simulate(args) -> int:
     }
     write_atomic(out / "run.json", dumps(info))  # last: a folder with run.json is complete
     print(f"wrote {out}/timeseries.csv, timeseries.png, run.json ({len(ts.time)} rows, {sc.duration_s} s simulated)")
+    if rrd:
+        note = _recording_note(title, info, args.magnify, f"the `{sc.name}` scenario ({sc.duration_s:g} s)")
+        _write_recording(rrd, series=ts, model=run.setup.plant.model, magnify=args.magnify, markdown=note)
     return EXIT_OK
+
+
+def _recording_options(parser) -> None:
+    parser.add_argument("--rrd", type=Path, default=None,
+                        help="also write an offline Rerun recording to this .rrd file (3-D engine, signals, Bode data, "
+                             "run note); a logging failure warns and the run goes on (default: none)")
+    parser.add_argument("--magnify", type=float, default=10.0,
+                        help="factor on the compliant mounts' deflection in the recording's magnified 3-D view; "
+                             "0 leaves that view out (default 10)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -214,7 +307,11 @@ def build_parser() -> argparse.ArgumentParser:
     grid.add_argument("--frequencies", default=None, help="comma-separated list, rad/s (default: 2 ... 160, 20 points)")
     grid.add_argument("--dense", action="store_true", help="40-250 rad/s at 1 rad/s, for resonance work")
     sw.add_argument("--amplitude-deg", type=float, default=0.5, help="command amplitude as gimbal angle, deg (default 0.5)")
-    sw.add_argument("--out", type=Path, default=None, help="output folder (default: runs/sweep-<date>-<time>)")
+    sw.add_argument("--out", type=Path, default=None, help="output folder, new or empty (default: runs/sweep-<date>-<time>)")
+    _recording_options(sw)
+    sw.add_argument("--rrd-omega", type=float, default=None,
+                    help="which frequency's instance the recording shows in 3-D and over time, rad/s, one of the "
+                         "sweep's (default: the one nearest the first composite rod-loop resonance)")
     sw.set_defaults(func=cmd_sweep)
 
     from sim.scenarios import SCENARIOS
@@ -233,13 +330,16 @@ def build_parser() -> argparse.ArgumentParser:
     si.add_argument("--frequency-rad-s", type=float, default=10.0, help="sine frequency, rad/s (default 10)")
     si.add_argument("--out", type=Path, default=None,
                     help="output folder, new or empty (default: runs/<scenario>-<date>-<time>)")
+    _recording_options(si)
     si.set_defaults(func=cmd_simulate)
 
     from sim.compare import add_compare_parser
     from sim.identify import add_identify_parser
+    from sim.report import add_report_parser
 
     add_compare_parser(sub)
     add_identify_parser(sub)
+    add_report_parser(sub)
     return p
 
 

@@ -152,6 +152,24 @@ def replicate(path: str | Path, n: int) -> Plant:
     return plant_from_model(parent.compile(), f"{path} x{n}", prefixes)
 
 
+_QPOS_SIZE = {mujoco.mjtJoint.mjJNT_FREE: 7, mujoco.mjtJoint.mjJNT_BALL: 4, mujoco.mjtJoint.mjJNT_SLIDE: 1,
+              mujoco.mjtJoint.mjJNT_HINGE: 1}
+
+
+def engine_qpos_columns(replicated: mujoco.MjModel, prefix: str, single: mujoco.MjModel) -> np.ndarray:
+    """Indices into the replicated model's qpos that give one engine's qpos in the single-engine model's
+    order (joints matched by name, `prefix` + name), so one instance can be posed on the single model."""
+    cols = []
+    for j in range(single.njnt):
+        name = mujoco.mj_id2name(single, mujoco.mjtObj.mjOBJ_JOINT, j)
+        k = mujoco.mj_name2id(replicated, mujoco.mjtObj.mjOBJ_JOINT, prefix + name)
+        if k < 0:
+            raise ModelError(f"replicated model: expected joint {prefix + name!r}, found none")
+        adr = replicated.jnt_qposadr[k]
+        cols.extend(range(adr, adr + _QPOS_SIZE[mujoco.mjtJoint(single.jnt_type[j])]))
+    return np.array(cols, dtype=int)
+
+
 def pitch_angle(xmat: np.ndarray):
     """Pitch (rotation about the world y axis), rad, from row-major 3x3 orientations: one 9-vector, or
     an (N, 9) array for N bodies."""

@@ -69,6 +69,18 @@ class SweepResult:
     wall_time_s: float
     valid: dict = field(default_factory=dict)  # channel -> bool (open_loop needs no feedforward / switching)
     linearized: dict = field(default_factory=dict)  # channel -> complex ndarray, from sim.linear_loop
+    trace: SweepTrace | None = None  # the full time history of one instance, when asked for
+
+
+@dataclass
+class SweepTrace:
+    """The time history of one command-driven instance of a sweep: signals of shape (n, 1) and qpos in
+    the single-engine model's joint order (for a 3-D view); fitted over [settle_s, settle_s + measure_s)."""
+
+    omega_rad_s: float
+    series: object  # sim.cosim.TimeSeries
+    settle_s: float
+    measure_s: float
 
 
 def sweep_rows(*results: SweepResult) -> list:
@@ -125,15 +137,18 @@ def _batches(durations: np.ndarray, spread: float = 2.0) -> list[np.ndarray]:
     return groups
 
 
-def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None) -> SweepResult:
+def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None,
+              trace_omega: float | None = None) -> SweepResult:
     """Run the stepped-sine sweep described by `job`: simulated channels plus their linearized twins.
 
     With job.direct every frequency has a second instance in the same lockstep batch, driven not by
-    the command but by a current sine injected at the plant input (open_loop_direct)."""
+    the command but by a current sine injected at the plant input (open_loop_direct).  trace_omega
+    (rad/s, one of the job's frequencies) keeps that instance's whole time history as result.trace."""
     from control import CommandLimiter, build_controller, select_preset
 
-    from sim.cosim import CoSimulation
+    from sim.cosim import CoSimulation, TimeSeries
     from sim.linear_loop import linear_channels
+    from sim.model import engine_qpos_columns
     from sim.plant import load_setup
 
     t0 = time.perf_counter()
@@ -146,6 +161,14 @@ def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None) ->
     if not (job.amplitude_deg > 0 and arm * np.sin(min(amp_rad, np.pi / 2)) <= limit):
         raise InputError(f"sweep amplitude: expected 0 < amplitude with R sin(amplitude) within the "
                          f"{limit:.4f} m command stroke limit (half-stroke {stroke:.3f} m), got {job.amplitude_deg!r} deg")
+    traced = None
+    if trace_omega is not None:
+        hits = np.flatnonzero(np.isclose(freqs, trace_omega, rtol=1e-9, atol=0.0))
+        if not hits.size:
+            raise InputError(f"traced frequency: expected one of the sweep's frequencies "
+                             f"({', '.join(f'{w:g}' for w in freqs)} rad/s), got {trace_omega!r}")
+        traced = int(hits[0])
+    trace = None
     spec = select_preset(single.config.control, job.preset)
     settle_min = settle_time(single, spec, h)
     dur = np.array([sum(instance_duration(w, job, settle_min)) for w in freqs])
@@ -180,7 +203,16 @@ def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None) ->
             if k % 200 == 0:
                 progress(min((base + float(np.sum(np.minimum(d, k * h)))) / total, 1.0))
 
-        ts = sim.run(command, float(dur[idx].max()), on_cycle=on_cycle if progress else None)
+        keep = traced is not None and traced in idx
+        ts = sim.run(command, float(dur[idx].max()), on_cycle=on_cycle if progress else None, record_qpos=keep)
+        if keep:
+            j = int(np.flatnonzero(idx == traced)[0])
+            cols = engine_qpos_columns(setup.plant.model, f"e{j}/", single.plant.model) if copies * n > 1 else slice(None)
+            rows = ts.time < dur[traced] - 1e-9  # its own duration, not the batch's
+            trace = SweepTrace(float(freqs[traced]),
+                               TimeSeries(ts.time[rows], {k: v[rows, j:j + 1] for k, v in ts.signals.items()},
+                                          ts.qpos[rows][:, cols]),
+                               *instance_duration(freqs[traced], job, settle_min))
         steps += copies * int(np.sum(np.round(dur[idx] / dt_phys)))
         for j, i in enumerate(idx):
             settle, measure = instance_duration(freqs[i], job, settle_min)
@@ -203,7 +235,7 @@ def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None) ->
         valid["open_loop_direct"] = True
     lin = linear_channels(single, spec, h, freqs, inner_band=True)  # small-signal: inside the e_n band
     return SweepResult(job, freqs, responses, total, steps, time.perf_counter() - t0, valid,
-                       {k: lin[k] for k in responses})
+                       {k: lin[k] for k in responses}, trace)
 
 
 def open_loop_valid(spec) -> bool:
