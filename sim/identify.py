@@ -595,7 +595,8 @@ def add_identify_parser(subparsers) -> argparse.ArgumentParser:
                    help="grid: full factor search only; lsq / both: least squares started from the grid result "
                         "(default: both)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
-    p.add_argument("--plot", type=Path, default=None, metavar="PNG", help="draw the data against the model")
+    p.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                   help="also draw the data against the model into this PNG file (default: no plot)")
     p.set_defaults(func=run_identify)
     return p
 

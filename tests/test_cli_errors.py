@@ -147,3 +147,57 @@ def test_interrupted_sweep_leaves_no_half_written_output(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
     assert not (out / "frequency_response.csv").exists() and not (out / "run.json").exists()
+
+
+# One bad-input case for every subcommand (a new subcommand without one fails the coverage test)
+EVERY_SUBCOMMAND = {
+    "linearize": (("linearize", "--model", "missing.xml"), "no such file"),
+    "calibrate": (("calibrate", "--order", "5"), "invalid choice"),
+    "sweep": (("sweep", "--amplitude-deg", "-1", "--frequencies", "10"), "amplitude"),
+    "simulate": (("simulate", "--scenario", "step", "--duration-s", "0"), "duration"),
+    "compare": (("compare", "--measured", "missing.csv", "--simulated", "missing.csv"), "missing.csv"),
+    "identify": (("identify", "--data", "missing.csv"), "missing.csv"),
+    "report": (("report", "missing-run-folder"), "missing-run-folder"),
+}
+
+
+def _subcommands() -> set:
+    import argparse
+
+    from sim.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(sub.choices)
+
+
+def test_every_subcommand_has_a_bad_input_case():
+    assert set(_subcommands()) == set(EVERY_SUBCOMMAND)
+
+
+@pytest.mark.parametrize("name", sorted(EVERY_SUBCOMMAND))
+def test_every_subcommand_rejects_bad_input(tmp_path, name):
+    args, what = EVERY_SUBCOMMAND[name]
+    _assert_bad_input(gimbal(*args, cwd=tmp_path), what)  # in an empty folder: "missing.*" do not exist
+    assert list(tmp_path.iterdir()) == []  # and nothing was written
+
+
+def test_every_option_states_its_default():
+    """`gimbal <cmd> --help`: every option that takes a value is required or says its default."""
+    import argparse
+
+    missing = []
+    for name, parser in _subcommands().items():
+        for action in parser._actions:
+            if isinstance(action, argparse._HelpAction) or action.nargs == 0 or action.required:
+                continue
+            if not action.option_strings:  # positional
+                continue
+            if "default" not in (action.help or ""):
+                missing.append(f"{name} {action.option_strings[0]}")
+    assert not missing, missing
+
+
+@pytest.mark.parametrize("name", sorted(EVERY_SUBCOMMAND))
+def test_help_exits_zero(name):
+    r = gimbal(name, "--help")
+    assert r.returncode == 0 and "usage: gimbal " + name in r.stdout
