@@ -134,9 +134,9 @@ def cmd_sweep(args) -> int:
     from sim.io import dumps, write_atomic
     from sim.sweep import run_sweep, sweep_job, sweep_rows
 
-    job = sweep_job(args.model, args.config, args.controller, _frequencies(args), args.amplitude_deg)
     from sim.recording import check_magnify, check_rrd_path
 
+    job = sweep_job(args.model, args.config, args.controller, _frequencies(args), args.amplitude_deg)
     out = _run_folder(args.out, "sweep")
     rrd = check_rrd_path(args.rrd) if args.rrd else None
     check_magnify(args.magnify)
@@ -155,17 +155,21 @@ def cmd_sweep(args) -> int:
     }
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / "frequency_response.csv", csv_text)
-    write_atomic(out / "run.json", dumps(run))
     bode_plot(rows, out / "bode.png", title=f"{Path(job.model).name}, preset {job.preset}, {job.amplitude_deg} deg (synthetic)")
-    print(f"wrote {out}/frequency_response.csv, run.json, bode.png  ({run['wall_time_s']:.1f} s wall, "
-          f"{run['simulated_time_s']:.1f} s simulated)")
     if rrd:
         tr = result.trace
+        run["recording"] = {"path": str(rrd), "omega_rad_s": tr.omega_rad_s, "settle_s": tr.settle_s,
+                            "measure_s": tr.measure_s, "magnify": args.magnify}
         note = _recording_note(f"Sweep: {Path(job.model).name}, preset {job.preset}, {job.amplitude_deg} deg", run,
                                args.magnify, f"the {tr.omega_rad_s:g} rad/s instance (settles for {tr.settle_s:.3g} s, "
                                              f"then fitted over {tr.measure_s:.3g} s)", bode=True)
-        _write_recording(rrd, series=tr.series, model=_scene_model(job.model), magnify=args.magnify, bode_rows=rows,
-                         markdown=note)
+        if _write_recording(rrd, series=tr.series, model=_scene_model(job.model), magnify=args.magnify, bode_rows=rows,
+                            markdown=note) is None:
+            run["recording"]["path"] = None  # it failed (a warning said why)
+    write_atomic(out / "run.json", dumps(run))  # last: a folder with run.json is complete
+    print(f"wrote {out}/frequency_response.csv, bode.png, run.json  ({run['wall_time_s']:.1f} s wall, "
+          f"{run['simulated_time_s']:.1f} s simulated)" + (f"; {run['recording']['path']}" if rrd and
+                                                            run["recording"]["path"] else ""))
     return EXIT_OK
 
 
@@ -226,24 +230,23 @@ def _recording_note(title: str, run: dict, magnify: float, shown: str, bode: boo
     return markdown_note(title, sections)
 
 
-def _write_recording(path, **kwargs) -> None:
+def _write_recording(path, **kwargs):
+    """The recording's path, or None if it could not be written (a warning said why)."""
     from sim.recording import write_recording
 
-    written = write_recording(path, **kwargs)
-    if written is not None:
-        print(f"wrote {written}")
+    return write_recording(path, **kwargs)
 
 
 def cmd_simulate(args) -> int:
     from sim.io import dumps, write_atomic
-    from sim.scenarios import (DEFAULT_AMPLITUDE_DEG, SCENARIOS, Scenario, run_scenario, scenario_csv_text,
-                               scenario_summary)
+    from sim.scenarios import (DEFAULT_AMPLITUDE_DEG, SCENARIOS, SINE_SCENARIOS, Scenario, run_scenario,
+                               scenario_csv_text, scenario_summary)
     from sim.timeplot import scenario_plot
+
+    from sim.recording import check_magnify, check_rrd_path
 
     amp = DEFAULT_AMPLITUDE_DEG[args.scenario] if args.amplitude_deg is None else args.amplitude_deg
     sc = Scenario(args.scenario, args.duration_s, amp, args.frequency_rad_s)
-    from sim.recording import check_magnify, check_rrd_path
-
     out = _run_folder(args.out, args.scenario)
     rrd = check_rrd_path(args.rrd) if args.rrd else None
     check_magnify(args.magnify)
@@ -256,15 +259,18 @@ def cmd_simulate(args) -> int:
     info = {
         "kind": "scenario", "scenario": sc.name, "description": SCENARIOS[sc.name], "model": run.model,
         "config": None if args.config is None else str(args.config), "preset": run.preset,
-        "duration_s": sc.duration_s, "amplitude_deg": sc.amplitude_deg, "frequency_rad_s": sc.frequency_rad_s,
+        "duration_s": sc.duration_s, "amplitude_deg": sc.amplitude_deg,
+        "frequency_rad_s": sc.frequency_rad_s if sc.name in SINE_SCENARIOS else None,
         "samples": len(ts.time), "summary": scenario_summary(ts, sc), "versions": _versions(),
         "data": "synthetic: produced by the simulator, not measured",
     }
-    write_atomic(out / "run.json", dumps(info))  # last: a folder with run.json is complete
-    print(f"wrote {out}/timeseries.csv, timeseries.png, run.json ({len(ts.time)} rows, {sc.duration_s} s simulated)")
     if rrd:
         note = _recording_note(title, info, args.magnify, f"the `{sc.name}` scenario ({sc.duration_s:g} s)")
-        _write_recording(rrd, series=ts, model=run.setup.plant.model, magnify=args.magnify, markdown=note)
+        written = _write_recording(rrd, series=ts, model=run.setup.plant.model, magnify=args.magnify, markdown=note)
+        info["recording"] = {"path": None if written is None else str(written), "magnify": args.magnify}
+    write_atomic(out / "run.json", dumps(info))  # last: a folder with run.json is complete
+    print(f"wrote {out}/timeseries.csv, timeseries.png, run.json ({len(ts.time)} rows, {sc.duration_s} s simulated)"
+          + (f"; {info['recording']['path']}" if rrd and info["recording"]["path"] else ""))
     return EXIT_OK
 
 

@@ -19,6 +19,7 @@ SCENARIOS = {
     "pressure-loss": "a sine while the supply drops to 40 % of nominal at mid-run (Eq. 23 gate)",
     "stroke-end": "a step beyond the 8 deg stroke (default 10 deg): the command limiter and the Eq. 24 gate",
 }
+SINE_SCENARIOS = ("sine", "pressure-loss")  # the ones --frequency-rad-s applies to
 DEFAULT_AMPLITUDE_DEG = {"step": 1.0, "sine": 0.5, "startup": 1.0, "pressure-loss": 0.5, "stroke-end": 10.0}
 
 # CSV column -> (signal, scale): units in the names, SI except the angle also given in degrees
@@ -85,7 +86,7 @@ def run_scenario(sc: Scenario, model=None, config=None, preset=None, record_qpos
         sc.name, ConstantSupply(p_s))
     theta = np.radians(sc.amplitude_deg)
     arm = setup.plant.arm
-    if sc.name in ("sine", "pressure-loss"):
+    if sc.name in SINE_SCENARIOS:
         def command(t):
             return np.array([rod_command(theta * np.sin(sc.frequency_rad_s * t), arm)])
     else:
