@@ -3,11 +3,13 @@
 Synthetic data: the paper's Table 3 / Table 4 models evaluated at the Table 2 frequencies and their
 peaks and bottoms (not measured).  Prints wall times and the peak memory of the vectorized search;
 the loop is timed on a random sample of the same candidates and scaled to the full grid.
-Run: /work/venv/bin/python scripts/bench_identify.py
+Run: /work/venv/bin/python scripts/bench_identify.py [--quick]  (--quick: the loop timed on 2,000
+candidates instead of 20,000, for CI; the vectorized searches are the same)
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 import resource
 import time
@@ -16,7 +18,13 @@ import tracemalloc
 import numpy as np
 
 from sim.frf import TABLE2_TOLERANCES
-from sim.identify import FactorGrid, SearchPoints, full_factor_search, loop_factor_search, model_amplitude_db
+from sim.identify import (
+    FactorGrid,
+    SearchPoints,
+    full_factor_search,
+    loop_factor_search,
+    model_amplitude_db,
+)
 
 
 def points(poles, zeros, comp_w, weights) -> SearchPoints:
@@ -26,7 +34,7 @@ def points(poles, zeros, comp_w, weights) -> SearchPoints:
 
 
 def zgrid(lo, hi, step=0.001):
-    return np.round(lo + step * np.arange(int(round((hi - lo) / step)) + 1), 6)
+    return np.round(lo + step * np.arange(round((hi - lo) / step) + 1), 6)
 
 
 def sample(pg, zg, n, rng):
@@ -55,20 +63,23 @@ def bench(name, pts, pg, zg, n_loop, rng):
           f"within tolerance {res.candidates_within_tolerance:,}; best poles {res.poles} zeros {res.zeros}")
 
 
-def main():
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--quick", action="store_true", help="time the plain loop on 2,000 candidates (CI)")
+    n_loop = 2_000 if p.parse_args(argv).quick else 20_000
     rng = np.random.default_rng(0)
     p4, z4 = [(70.0, 0.05), (100.0, 0.186)], [(80.0, 0.034)]
     pts4 = points(p4, z4, [70.0, 80.0, 100.0], [0.5, 0.2, 0.3])
     pg4 = [FactorGrid([70.0], zgrid(0.03, 0.06)), FactorGrid([100.0], zgrid(0.10, 0.20))]
     zg4 = [FactorGrid([80.0], zgrid(0.01, 0.04))]
     full_factor_search(pts4, pg4, zg4)  # warm-up
-    bench("4th order, 31 x 101 x 31", pts4, pg4, zg4, 20_000, rng)
+    bench("4th order, 31 x 101 x 31", pts4, pg4, zg4, n_loop, rng)
     p6, z6 = [(70.0, 0.05), (100.0, 0.14), (158.0, 0.19)], [(80.0, 0.032), (130.0, 0.09)]
     pts6 = points(p6, z6, [70.0, 80.0, 100.0, 130.0, 158.0], [0.35, 0.15, 0.20, 0.15, 0.15])
     pg6 = [FactorGrid([70.0], zgrid(0.04, 0.065)), FactorGrid([100.0], zgrid(0.125, 0.150)),
            FactorGrid([158.0], zgrid(0.175, 0.200))]
     zg6 = [FactorGrid([80.0], zgrid(0.020, 0.043)), FactorGrid([130.0], zgrid(0.078, 0.101))]
-    bench("6th order, 26^3 x 24^2", pts6, pg6, zg6, 20_000, rng)
+    bench("6th order, 26^3 x 24^2", pts6, pg6, zg6, n_loop, rng)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"process peak resident memory {rss:.0f} MiB")
 

@@ -8,7 +8,8 @@ Prints, from one run on this machine:
   * MuJoCo's own cost for those instance-steps: mj_step(nstep) on the same replicated model, as many
     engines, hydraulics and controller off;
   * their ratio (the goal is at most 3).
-Usage: python scripts/bench_sweep.py [--frequencies 2,20,160] (reduced settings for CI).
+Usage: python scripts/bench_sweep.py [--frequencies 2,20,160 | --quick] (--quick: 10, 60 and 160 rad/s,
+a few seconds, for CI).
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ import mujoco
 
 from sim.model import replicate
 from sim.sweep import DEFAULT_FREQUENCIES, run_sweep, sweep_job
+
+QUICK_FREQUENCIES = (10.0, 60.0, 160.0)  # rad/s: --quick, one short batch
 
 
 def mujoco_cost_per_instance_step(model_path: str, n_engines: int, nstep: int = 2000) -> float:
@@ -35,9 +38,13 @@ def mujoco_cost_per_instance_step(model_path: str, n_engines: int, nstep: int = 
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--frequencies", default=None, help="comma-separated rad/s (default: the 20 default frequencies)")
+    grid = p.add_mutually_exclusive_group()
+    grid.add_argument("--frequencies", default=None, help="comma-separated rad/s (default: the 20 default frequencies)")
+    grid.add_argument("--quick", action="store_true", help=f"reduced settings for CI: {QUICK_FREQUENCIES} rad/s")
     args = p.parse_args(argv)
     freqs = DEFAULT_FREQUENCIES if args.frequencies is None else tuple(float(x) for x in args.frequencies.split(","))
+    if args.quick:
+        freqs = QUICK_FREQUENCIES
     job = sweep_job(frequencies=freqs)
     t0 = time.perf_counter()
     a = run_sweep(job)
@@ -45,7 +52,8 @@ def main(argv=None) -> None:
     steps = a.instance_steps
     per_step = mujoco_cost_per_instance_step(job.model, 2 * len(freqs))
     reference = per_step * steps
-    print(f"default sweep ({len(freqs)} frequencies, preset {job.preset}, {job.amplitude_deg} deg): wall {wall:.2f} s")
+    kind = "default sweep" if freqs == DEFAULT_FREQUENCIES else "reduced sweep"
+    print(f"{kind} ({len(freqs)} frequencies, preset {job.preset}, {job.amplitude_deg} deg): wall {wall:.2f} s")
     print(f"instance-steps strictly needed: {steps}  ({a.simulated_time_s:.1f} s simulated)")
     print(f"sweep cost per instance per physics step: {1e6 * wall / steps:.2f} us")
     print(f"MuJoCo mj_step on {2 * len(freqs)} engines: {1e6 * per_step:.3f} us per instance-step, "

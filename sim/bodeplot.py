@@ -10,6 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from sim.frf import FrequencyResponse  # noqa: E402
+from sim.io import save_figure  # noqa: E402
 
 _COLOURS = {"x_p": "tab:blue", "x_l1": "tab:orange", "structural": "tab:green", "open_loop": "tab:red",
             "open_loop_direct": "tab:purple"}
@@ -37,9 +38,7 @@ def bode_plot(responses: list[FrequencyResponse], path: str | Path, title: str =
     if title:
         ax_a.set_title(title, fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    try:
+        return save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)

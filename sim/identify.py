@@ -527,9 +527,6 @@ def format_identification(ident: Identification) -> str:
 
 def identify_plot(fr: FrequencyResponse, ident: Identification, path, title: str | None = None) -> None:
     """Draw the data against the identified model (amplitude, and phase when present); PNG written atomically."""
-    import os
-    import tempfile
-
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -559,17 +556,12 @@ def identify_plot(fr: FrequencyResponse, ident: Identification, path, title: str
     axes[-1, 0].set_xlabel("omega (rad/s)")
     fig.suptitle(title or f"{ident.order}th-order load model identification")
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
+    from sim.io import save_figure
+
     try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
+        save_figure(fig, path, dpi=110)
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 # ---- command line --------------------------------------------------------------------------------

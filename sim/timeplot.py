@@ -10,6 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from sim.io import save_figure  # noqa: E402
+
 
 def scenario_plot(ts, path: str | Path, title: str = "") -> Path:
     """Four panels over time (s): rod command and positions (mm) with the gimbal angle (deg), chamber
@@ -56,10 +58,8 @@ def scenario_plot(ts, path: str | Path, title: str = "") -> Path:
     if title:
         axes[0].set_title(title, fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    try:
+        return save_figure(fig, path, dpi=100)
+    finally:
+        plt.close(fig)
 

@@ -1,0 +1,231 @@
+"""The paper's figures from the simulator: what scripts/fig*.py share.
+
+Compute functions return data, drawing functions only draw (design note, sec. 7):
+
+* `measure` -- one model and preset: the stepped-sine sweep of the co-simulation (`sim.sweep`) at
+  the figure frequencies and the linearized sampled-data loop (`sim.linear_loop`) on a fine grid,
+  both as `FrequencyResponse` records (dB, deg);
+* `paper_structural` -- the paper's analytic X_L1/X_p of Table 3 or Table 4, a reference only;
+* `bode_axes`, `draw`, `mark`, `shade`, `note`, `legend_outside` -- the paper's look: amplitude
+  (and phase) over log omega, the simulated sweep as markers, the linearized loop as lines,
+  references thin and dashed;
+* `save_png` (atomic) and `figure_main`, the scripts' command line: ``--out PNG`` and ``--quick``;
+  bad input is one error line on stderr and exit code 2.
+
+Frequencies in rad/s, everything else SI; dB and degrees only in the records and on the axes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from sim.config import DEFAULT_MODEL, REPO_ROOT
+from sim.errors import InputError
+from sim.frf import FrequencyResponse
+from sim.io import save_figure
+
+MODELS = {6: DEFAULT_MODEL, 4: REPO_ROOT / "models" / "engine_gimbal_4th.xml"}  # order -> MJCF
+RESONANCE_AMPLITUDE_DEG = 0.1  # the repo's amplitude for resonance work: linear at every frequency
+# Full settings: log-spaced to 40 rad/s, 2 rad/s steps through the resonances (42-200), then to 250.
+FIGURE_FREQUENCIES = (2.0, 3.0, 4.0, 6.0, 8.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0,
+                      *(float(w) for w in range(42, 201, 2)), 215.0, 250.0)  # rad/s
+QUICK_FREQUENCIES = (10.0, 30.0, 50.0, 60.0, 67.0, 80.0, 100.0, 135.0, 160.0)  # rad/s, --quick
+QUICK_SWEEP = {"measure_periods": 2, "settle_periods": 1}  # --quick; settling is still the loop's own
+LINE_OMEGA = np.geomspace(1.0, 300.0, 900)  # rad/s, the linearized curves
+COLOURS = {6: "tab:red", 4: "tab:blue"}
+
+# Paper Table 3 (4th order) and Table 4 (6th order): X_L1/X_p poles and zeros, (rad/s, zeta).
+PAPER_STRUCTURE = {
+    4: {"poles": ((70.0, 0.05), (100.0, 0.186)), "zeros": ((80.0, 0.034),)},
+    6: {"poles": ((70.0, 0.05), (100.0, 0.14), (158.0, 0.19)), "zeros": ((80.0, 0.032), (130.0, 0.09))},
+}
+
+
+# ---- data ----------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Measured:
+    """One model and preset: simulated channels at the sweep's frequencies, linearized on LINE_OMEGA."""
+
+    order: int
+    preset: str
+    amplitude_deg: float
+    simulated: dict  # channel -> FrequencyResponse, phase aligned with the linearized curve
+    linearized: dict  # channel -> FrequencyResponse
+    wall_time_s: float
+
+
+def aligned_phase(fr: FrequencyResponse, reference: FrequencyResponse) -> FrequencyResponse:
+    """fr with each phase moved by whole turns to lie within 180 deg of the reference (interpolated
+    in log omega), so a coarse grid is not unwrapped the wrong way."""
+    ref = np.interp(np.log(fr.omega_rad_s), np.log(reference.omega_rad_s), reference.phase_deg)
+    phase = fr.phase_deg - 360.0 * np.round((fr.phase_deg - ref) / 360.0)
+    return replace(fr, phase_deg=phase)
+
+
+def measure(order: int, preset: str, amplitude_deg: float, quick: bool = False, *, direct: bool = False,
+            inner_band: bool = True) -> Measured:
+    """Sweep the `order` model under `preset` at `amplitude_deg` (gimbal angle, deg) and linearize.
+
+    direct also measures open_loop_direct (a second instance per frequency); inner_band selects the
+    controller's small-signal gain for the linearized curves (f_K K_p inside e_n, else K_p)."""
+    from control import select_preset
+    from sim.linear_loop import linear_channels
+    from sim.plant import load_setup
+    from sim.sweep import run_sweep, sweep_job
+
+    freqs, settings = (QUICK_FREQUENCIES, QUICK_SWEEP) if quick else (FIGURE_FREQUENCIES, {})
+    job = replace(sweep_job(MODELS[order], None, preset, freqs, amplitude_deg), direct=direct, **settings)
+    result = run_sweep(job)
+    setup = load_setup(job.model)
+    spec = select_preset(setup.config.control, preset)
+    lin = linear_channels(setup, spec, setup.config.simulation.control_period, LINE_OMEGA, inner_band=inner_band)
+    linearized = {ch: FrequencyResponse.from_complex(LINE_OMEGA, lin[ch], ch, "linearized") for ch in result.responses}
+    simulated = {ch: aligned_phase(FrequencyResponse.from_complex(result.omega_rad_s, h, ch, "simulated"),
+                                   linearized[ch]) for ch, h in result.responses.items()}
+    return Measured(order, preset, amplitude_deg, simulated, linearized, result.wall_time_s)
+
+
+def paper_structural(order: int, omega_rad_s=LINE_OMEGA) -> FrequencyResponse:
+    """The paper's X_L1/X_p (amplitude only) from Table 3 (order 4) or Table 4 (order 6): an
+    independent reference for the simulator's structure, never its plant."""
+    from sim.identify import model_amplitude_db
+
+    table = PAPER_STRUCTURE[order]
+    amp = model_amplitude_db(omega_rad_s, table["poles"], table["zeros"])
+    return FrequencyResponse(omega_rad_s, amp, None, "structural", f"paper Table {order // 2 + 1}")
+
+
+def extrema(fr: FrequencyResponse, lo: float = 0.0, hi: float = np.inf) -> tuple[list, list]:
+    """Local maxima and minima (omega rad/s, dB) of the amplitude with lo < omega < hi."""
+    from sim.ratfit import amplitude_extrema
+
+    ext = amplitude_extrema(fr.omega_rad_s, fr.amplitude_db)
+    return [p for p in ext.maxima if lo < p[0] < hi], [p for p in ext.minima if lo < p[0] < hi]
+
+
+def fmt_points(points) -> str:
+    """'68.7 rad/s +3.2 dB, ...' for (omega, dB) pairs."""
+    return ", ".join(f"{w:.1f} rad/s {a:+.1f} dB" for w, a in points) or "none"
+
+
+# ---- drawing -------------------------------------------------------------------------------------
+
+def bode_axes(title: str, phase: bool = False, width: float = 8.5, height: float = 4.2):
+    """A figure with an amplitude (dB) panel, and a phase (deg) panel below if `phase`, over log omega."""
+    fig = Figure(figsize=(width, height * (1.6 if phase else 1.0)), layout="constrained")
+    axes = list(fig.subplots(2 if phase else 1, 1, sharex=True, squeeze=False)[:, 0])
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("amplitude, dB")
+    if phase:
+        axes[1].set_ylabel("phase, deg")
+    axes[-1].set_xlabel("omega, rad/s")
+    fig.suptitle(title, fontsize=10)
+    return fig, axes
+
+
+_STYLES = {
+    "simulated": {"ls": "none", "marker": "o", "ms": 3.5, "mfc": "none", "mew": 1.0},
+    "linearized": {"lw": 1.3},
+    "reference": {"lw": 0.8, "ls": "--"},
+}
+
+
+def draw(axes, fr: FrequencyResponse, colour: str, label: str, kind: str = "linearized") -> None:
+    """One response on the amplitude panel (and the phase panel if there is one and fr has phase).
+    kind: "simulated" (markers), "linearized" (line) or "reference" (thin dashed)."""
+    style = dict(_STYLES[kind], color=colour)
+    axes[0].plot(fr.omega_rad_s, fr.amplitude_db, label=label, **style)
+    if len(axes) > 1 and fr.phase_deg is not None:
+        axes[1].plot(fr.omega_rad_s, fr.phase_deg, **style)
+
+
+def mark(ax, omega_rad_s: float, text: str, colour: str = "grey", y: float = 0.98) -> None:
+    """A dotted vertical line at omega_rad_s labelled near the top of the panel (y in axes fraction)."""
+    ax.axvline(omega_rad_s, color=colour, ls=":", lw=0.9)
+    ax.text(omega_rad_s, y, f" {text}", transform=ax.get_xaxis_transform(), fontsize=7, color=colour,
+            va="top", ha="left", rotation=90)
+
+
+def shade(ax, lo: float, hi: float, colour: str, text: str) -> None:
+    """A shaded frequency band lo-hi rad/s, labelled at the top."""
+    ax.axvspan(lo, hi, color=colour, alpha=0.12, lw=0)
+    ax.text(np.sqrt(lo * hi), 0.97, text, transform=ax.get_xaxis_transform(), fontsize=8, ha="center", va="top")
+
+
+def note(ax, text: str, xy=(0.98, 0.97), ha: str = "right", va: str = "top") -> None:
+    """A small boxed note at xy (axes fraction; x > 1 puts it right of the panel)."""
+    ax.text(*xy, text, transform=ax.transAxes, fontsize=7.5, ha=ha, va=va, multialignment="left",
+            bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9})
+
+
+def legend_outside(ax) -> None:
+    """The panel's legend to the right of it, top aligned."""
+    ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+
+
+def save_png(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
+    """Write the figure as PNG atomically (sim.io.save_figure)."""
+    return save_figure(fig, path, dpi=dpi)
+
+
+# ---- command line --------------------------------------------------------------------------------
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def output_path(out: Path) -> Path:
+    """The PNG path, its folder created; InputError if it is not a .png name or cannot be written."""
+    if out.suffix.lower() != ".png":
+        raise InputError(f"--out: expected a file name ending in .png, got {str(out)!r}")
+    if out.is_dir():
+        raise InputError(f"--out: expected a file name, got the folder {str(out)!r}")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out: cannot create the folder {str(out.parent)!r}: {exc.strerror or exc}") from None
+    if not os.access(out.parent, os.W_OK):
+        raise InputError(f"--out: cannot write into the folder {str(out.parent)!r}")
+    return out
+
+
+def figure_main(doc: str, default_name: str, compute: Callable, plot: Callable, describe: Callable,
+                argv=None) -> int:
+    """The command line of a figure script: data = compute(quick), fig = plot(data), one line
+    'wrote PATH (describe(data))'.  Exit 0, or 2 on bad input (one line on stderr, no traceback)."""
+    from control import ControlError
+    from hydraulics import HydraulicParamsError
+
+    p = _Parser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", type=Path, default=Path("runs") / "figures" / default_name,
+                   help=f"PNG to write (default: runs/figures/{default_name})")
+    p.add_argument("--quick", action="store_true", help="reduced settings for CI (few frequencies, short fits)")
+    args = p.parse_args(argv)
+    try:
+        out = output_path(args.out)
+        data = compute(args.quick)
+        fig = plot(data)
+        try:
+            save_png(fig, out)
+        except OSError as exc:
+            raise InputError(f"--out: cannot write {str(out)!r}: {exc.strerror or exc}") from None
+    except (InputError, ControlError, HydraulicParamsError) as exc:
+        print(f"{p.prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{p.prog}: interrupted", file=sys.stderr)
+        return 130
+    print(f"wrote {out} ({describe(data)})")
+    return 0
