@@ -32,7 +32,7 @@ from sim.compare import wrap_deg
 from sim.errors import InputError
 from sim.frf import FrequencyResponse, read_frf_table
 
-EXIT_OK = 0  # the code of sim.cli; a failed check does not change it (see add_report_parser)
+EXIT_OK, EXIT_CHECK_FAILED = 0, 1  # the codes of sim.cli: the report is written either way
 REPORT_NAME = "report.md"
 SWEEP_CSV, SCENARIO_CSV, RUN_JSON = "frequency_response.csv", "timeseries.csv", "run.json"
 KINDS = ("sweep", "scenario")
@@ -661,10 +661,8 @@ def add_report_parser(subparsers) -> argparse.ArgumentParser:
                     "(run.json, timeseries.csv) and write a one-page markdown report: what was run, the results "
                     "(sweeps: peaks and dips, steepest phase change, bandwidth, -90 deg crossing, simulated against "
                     "linearized; scenarios: the summary figures in MPa, mm, mA, deg, s), checks, and the folder's "
-                    "PNG plots by relative link. Prints the path written. Exit code 0 when the report is made, "
-                    "also if a check in it fails (the checks are observations printed in the report as FAIL, "
-                    "not acceptance criteria; use gimbal compare for pass/fail), so exit code 1 is not used; 2 on bad "
-                    "input.")
+                    "PNG plots by relative link. Prints the path written. Exit code 0 when every check passes, 1 "
+                    "when one fails (the report is written either way and marks it FAIL), 2 on bad input.")
     p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="run folder of gimbal sweep or gimbal simulate")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--out", type=Path, default=None, metavar="FILE",
@@ -678,13 +676,14 @@ def add_report_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run_report(args) -> int:
-    """The `report` command: build, render, write atomically (or print); returns EXIT_OK."""
+    """The `report` command: build, render, write atomically (or print); exit 1 if a check failed."""
     from sim.io import write_atomic
 
     report = build_report(args.run_dir)
+    status = EXIT_OK if report.checks_passed else EXIT_CHECK_FAILED
     if args.stdout:
         sys.stdout.write(render_markdown(report))
-        return EXIT_OK
+        return status
     out = Path(args.out) if args.out is not None else Path(args.run_dir) / REPORT_NAME
     if out.is_dir():
         raise InputError(f"--out: expected a file path for the report, got {out}, which is a folder")
@@ -694,4 +693,4 @@ def run_report(args) -> int:
     except OSError as exc:
         raise InputError(f"--out: cannot write {out}: {exc.strerror or exc}") from None
     print(out)
-    return EXIT_OK
+    return status

@@ -230,13 +230,13 @@ def test_scenario_report(step_dir, tmp_path):
     assert all(v == "pass" for v in checks.values()), checks
 
 
-def test_failed_check_is_reported_and_exit_is_0(step_dir, tmp_path):
+def test_failed_check_is_reported_and_exit_is_1(step_dir, tmp_path):
     run = copy_of(step_dir, tmp_path)
     info = json.loads((run / "run.json").read_text())
     info["summary"]["rod_settling_time_2pct_s"] = None
     (run / "run.json").write_text(json.dumps(info))
     r = gimbal("report", run)
-    assert r.returncode == 0, r.stderr  # documented: a failed check does not change the exit code
+    assert r.returncode == 1, r.stderr  # a check failed; the report is still written
     md = (run / "report.md").read_text()
     checks = {row["check"]: row for row in table_with(md, "check")}
     settled = checks["rod settled into 2 % of the step by the end of the run"]
