@@ -156,20 +156,19 @@ def cmd_sweep(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / "frequency_response.csv", csv_text)
     bode_plot(rows, out / "bode.png", title=f"{Path(job.model).name}, preset {job.preset}, {job.amplitude_deg} deg (synthetic)")
+    write_atomic(out / "run.json", dumps(run))  # last of the run's own files: a folder with run.json is complete
+    written = None
     if rrd:
         tr = result.trace
-        run["recording"] = {"path": str(rrd), "omega_rad_s": tr.omega_rad_s, "settle_s": tr.settle_s,
-                            "measure_s": tr.measure_s, "magnify": args.magnify}
-        note = _recording_note(f"Sweep: {Path(job.model).name}, preset {job.preset}, {job.amplitude_deg} deg", run,
-                               args.magnify, f"the {tr.omega_rad_s:g} rad/s instance (settles for {tr.settle_s:.3g} s, "
-                                             f"then fitted over {tr.measure_s:.3g} s)", bode=True)
-        if _write_recording(rrd, series=tr.series, model=_scene_model(job.model), magnify=args.magnify, bode_rows=rows,
-                            markdown=note) is None:
-            run["recording"]["path"] = None  # it failed (a warning said why)
-    write_atomic(out / "run.json", dumps(run))  # last: a folder with run.json is complete
+        shown = (f"the {tr.omega_rad_s:g} rad/s instance (settles for {tr.settle_s:.3g} s, then fitted over "
+                 f"{tr.measure_s:.3g} s)")
+        written = _write_recording(rrd, out, run, args.magnify, shown, series=tr.series, model=_scene_model(job.model),
+                                   bode_rows=rows)
+        run["recording"] = {"path": None if written is None else str(written), "omega_rad_s": tr.omega_rad_s,
+                            "settle_s": tr.settle_s, "measure_s": tr.measure_s, "magnify": args.magnify}
+        write_atomic(out / "run.json", dumps(run))
     print(f"wrote {out}/frequency_response.csv, bode.png, run.json  ({run['wall_time_s']:.1f} s wall, "
-          f"{run['simulated_time_s']:.1f} s simulated)" + (f"; {run['recording']['path']}" if rrd and
-                                                            run["recording"]["path"] else ""))
+          f"{run['simulated_time_s']:.1f} s simulated)" + (f"; {written}" if written else ""))
     return EXIT_OK
 
 
@@ -199,42 +198,40 @@ def _scene_model(model_path):
     return load_mjcf(model_path)
 
 
-def _recording_note(title: str, run: dict, magnify: float, shown: str, bode: bool = False) -> str:
-    """The recording's markdown page: what was run, its results, the parameters, how to read it."""
+def _write_recording(path, out: Path, run: dict, magnify: float, shown: str, **content):
+    """Write the recording of a run whose folder `out` is complete; its note is the run's report plus
+    the parameters and a reading guide.  Returns the path, or None if it could not be written (a
+    warning said why)."""
     import dataclasses
 
     from control import select_preset
     from sim.plant import load_setup
-    from sim.recording import markdown_note
+    from sim.recording import markdown_note, write_recording
+    from sim.report import build_report, render_markdown
 
     setup = load_setup(run["model"], run["config"])
     spec = select_preset(setup.config.control, run["preset"])
-    facts = {k: v for k, v in run.items() if not isinstance(v, dict)}
-    sections = {"what was run": facts}
-    for key in ("summary", "channels_valid"):
-        if isinstance(run.get(key), dict):
-            sections[key.replace("_", " ")] = run[key]
-    sections["hydraulic parameters (SI, see hydraulics/params.py)"] = dataclasses.asdict(setup.hydraulics)
-    sections[f"controller preset {spec.name}"] = {k: v for k, v in dataclasses.asdict(spec).items() if v not in (None, ())}
-    sections["versions"] = run["versions"]
-    sections["how to read it"] = (
-        f"The 3-D views and time series show {shown} on the `sim_time` timeline (s). "
+    bode = bool(content.get("bode_rows"))
+    guide = (
+        f"The 3-D views and the time series show {shown} on the `sim_time` timeline (s). "
         + (f"`engine_magnified` scales the compliant mounts' deflection by {magnify:g} (the gimbal and the rod keep "
            f"their true motion); `engine` is the true motion. " if magnify else "`engine` is the true motion. ")
         + "Signals are SI (the unit is in each series' name): `command/`, `control/`, `valve/`, `hydraulics/`, "
           "`actuator/`, `load/`. "
         + ("Bode data: `bode/<channel>/amplitude_db|phase_deg/<source>` on the timeline `omega_mrad_s` (omega in "
            "milli-rad/s, exact values), and the same over log10(omega) in the Bode views (grid at 1-2-5 rad/s, "
-           "10 dB, 90 deg). " if bode else "")
-        + "Synthetic: made by the simulator.")
-    return markdown_note(title, sections)
-
-
-def _write_recording(path, **kwargs):
-    """The recording's path, or None if it could not be written (a warning said why)."""
-    from sim.recording import write_recording
-
-    return write_recording(path, **kwargs)
+           "10 dB, 90 deg). " if bode else ""))
+    extra = markdown_note(None, {
+        "how to read it": guide,
+        "hydraulic parameters (SI, see hydraulics/params.py)": dataclasses.asdict(setup.hydraulics),
+        f"controller preset {spec.name}": {k: v for k, v in dataclasses.asdict(spec).items() if v not in (None, ())},
+    })
+    try:
+        page = render_markdown(build_report(out), links=False)
+    except Exception as exc:  # the recording must not take the run down: warn, keep the rest of the note
+        print(f"warning: --rrd: could not summarize the run for the note ({exc})", file=sys.stderr)
+        page = f"# {Path(run['model']).name}, preset {run['preset']}\n"
+    return write_recording(path, magnify=magnify, markdown=page + "\n" + extra, **content)
 
 
 def cmd_simulate(args) -> int:
@@ -264,13 +261,15 @@ def cmd_simulate(args) -> int:
         "samples": len(ts.time), "summary": scenario_summary(ts, sc), "versions": _versions(),
         "data": "synthetic: produced by the simulator, not measured",
     }
+    write_atomic(out / "run.json", dumps(info))  # last of the run's own files: a folder with run.json is complete
+    written = None
     if rrd:
-        note = _recording_note(title, info, args.magnify, f"the `{sc.name}` scenario ({sc.duration_s:g} s)")
-        written = _write_recording(rrd, series=ts, model=run.setup.plant.model, magnify=args.magnify, markdown=note)
+        written = _write_recording(rrd, out, info, args.magnify, f"the `{sc.name}` scenario ({sc.duration_s:g} s)",
+                                   series=ts, model=run.setup.plant.model)
         info["recording"] = {"path": None if written is None else str(written), "magnify": args.magnify}
-    write_atomic(out / "run.json", dumps(info))  # last: a folder with run.json is complete
+        write_atomic(out / "run.json", dumps(info))
     print(f"wrote {out}/timeseries.csv, timeseries.png, run.json ({len(ts.time)} rows, {sc.duration_s} s simulated)"
-          + (f"; {info['recording']['path']}" if rrd and info["recording"]["path"] else ""))
+          + (f"; {written}" if written else ""))
     return EXIT_OK
 
 

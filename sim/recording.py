@@ -341,9 +341,10 @@ def log_bode(rec: Recording, rows) -> list[str]:
 
 # -- the note and the layout -------------------------------------------------------------------
 
-def markdown_note(title: str, sections: dict) -> str:
-    """A markdown page: each section a heading with a table of key/value pairs (dict) or free text."""
-    lines = [f"# {title}", ""]
+def markdown_note(title: str | None, sections: dict) -> str:
+    """Markdown: a title (if any), then each section a heading with a table of key/value pairs (dict)
+    or free text."""
+    lines = [f"# {title}", ""] if title else []
     for heading, body in sections.items():
         lines += [f"## {heading}", ""]
         if isinstance(body, dict):

@@ -576,9 +576,10 @@ def _figure_value(f: Figure) -> tuple[str, str]:
     return _sig(f.value * factor), unit
 
 
-def render_markdown(report: Report, link_base: str | Path | None = None) -> str:
+def render_markdown(report: Report, link_base: str | Path | None = None, links: bool = True) -> str:
     """The report as one markdown page; plots and recordings linked relative to link_base (default: the
-    run folder, i.e. as for RUN_DIR/report.md)."""
+    run folder, i.e. as for RUN_DIR/report.md); links=False leaves them out (a page shown elsewhere,
+    such as inside a recording)."""
     base = Path(link_base).resolve() if link_base is not None else report.run_dir
     model = Path(report.model).name
     if report.kind == "sweep":
@@ -598,6 +599,8 @@ def render_markdown(report: Report, link_base: str | Path | None = None) -> str:
         out += ["", "## Checks", ""]
         out += _table(("check", "result", "detail"),
                       [(c.name, "pass" if c.passed else "**FAIL**", c.detail) for c in report.checks])
+    if not links:
+        return "\n".join(out).rstrip() + "\n"
     out += ["", "## Plots", ""]
     for p in report.plots:
         out += [f"![{p.label}]({_link(p.path, base)})" if p.exists else

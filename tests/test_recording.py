@@ -168,6 +168,24 @@ def test_sweep_recording_traces_the_asked_instance(sweep_run):
     assert {"/engine/nozzle", "/hydraulics/p_a", "/run"} <= set(rec)
 
 
+def test_sweep_recording_values_equal_the_simulation(sweep_run):
+    """The same job run in this process (runs are bit-identical): the traced instance's signals and
+    the Bode values in the recording are the simulation's own arrays, exactly."""
+    from sim.sweep import run_sweep, sweep_job, sweep_rows
+
+    _, rec, _ = sweep_run
+    result = run_sweep(sweep_job(preset="uncompensated", frequencies=(20.0, 70.0), amplitude_deg=0.1), trace_omega=70.0)
+    ts = result.trace.series
+    for entity, signal in (("/hydraulics/p_a", "p_a"), ("/actuator/x_p", "x_p"), ("/load/x_l1", "x_l1"),
+                           ("/valve/spool", "spool")):
+        t, v = _scalars(rec[entity])
+        np.testing.assert_allclose(t, ts.time, rtol=0, atol=1e-9)  # ns timeline
+        np.testing.assert_array_equal(v, ts[signal][:, 0])
+    for r in sweep_rows(result):
+        np.testing.assert_array_equal(_scalars(rec[f"/bode/{r.channel}/amplitude_db/{r.source}"], "omega_mrad_s")[1],
+                                      r.amplitude_db)
+
+
 def test_rerun_verifies_both_files(step_run, sweep_run):
     for path in (step_run[0], sweep_run[0]):
         r = subprocess.run([str(RERUN), "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
