@@ -247,7 +247,8 @@ def cmd_simulate(args) -> int:
     out = _run_folder(args.out, args.scenario)
     rrd = check_rrd_path(args.rrd) if args.rrd else None
     check_magnify(args.magnify)
-    run = run_scenario(sc, args.model, args.config, args.controller, record_qpos=rrd is not None)
+    run = run_scenario(sc, args.model, args.config, args.controller, record_qpos=rrd is not None,
+                       progress=_progress_bar(args.scenario))
     ts = run.series
     title = f"{args.scenario}: {Path(run.model).name}, preset {run.preset}, {amp} deg (synthetic)"
     out.mkdir(parents=True, exist_ok=True)

@@ -68,8 +68,9 @@ class ScenarioRun:
     preset: str
 
 
-def run_scenario(sc: Scenario, model=None, config=None, preset=None, record_qpos: bool = False) -> ScenarioRun:
-    """Run one scenario on one engine."""
+def run_scenario(sc: Scenario, model=None, config=None, preset=None, record_qpos: bool = False,
+                 progress=None) -> ScenarioRun:
+    """Run one scenario on one engine; progress(fraction) is called now and then if given."""
     from control import CommandLimiter, build_controller, rod_command, select_preset
 
     from sim.cosim import ConstantSupply, CoSimulation, startup_ramp, supply_loss
@@ -95,7 +96,11 @@ def run_scenario(sc: Scenario, model=None, config=None, preset=None, record_qpos
     limiter = CommandLimiter(cfg.command.stroke_limit, cfg.command.rate_limit, h)
     sim = CoSimulation(setup.plant, setup.hydraulics, build_controller(spec, 1, h), spec.open_loop_gain_rad_s, h,
                        supply, limiter)
-    ts = sim.run(command, sc.duration_s, record_qpos=record_qpos)
+    def on_cycle(k, cycles):
+        if k % 200 == 0 or k == cycles:
+            progress(k / cycles)
+
+    ts = sim.run(command, sc.duration_s, record_qpos=record_qpos, on_cycle=on_cycle if progress else None)
     return ScenarioRun(sc, ts, setup, str(setup.plant.source), spec.name)
 
 
