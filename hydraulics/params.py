@@ -7,6 +7,16 @@ from dataclasses import dataclass, fields
 from functools import cached_property
 
 
+# SI unit of every HydraulicParams field, for tables and notes ("-" for a pure number)
+UNITS = {
+    "piston_area": "m^2", "half_stroke": "m", "dead_volume": "m^3", "bulk_modulus": "Pa", "supply_pressure": "Pa",
+    "return_pressure": "Pa", "rated_flow": "m^3/s", "rated_pressure_drop": "Pa", "edge_leakage": "m^3/(s Pa)",
+    "transition_pressure": "Pa", "rated_current": "A", "spool_bandwidth": "rad/s", "spool_order": "-",
+    "spool_damping": "-", "internal_leakage": "m^3/(s Pa)", "external_leakage": "m^3/(s Pa)", "cavitation_floor": "Pa",
+    "viscous_friction": "N s/m", "coulomb_friction": "N", "coulomb_velocity": "m/s",
+}
+
+
 class HydraulicParamsError(ValueError):
     """A hydraulic parameter is outside its physical range."""
 

@@ -11,7 +11,7 @@ from sim.errors import InputError
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
-class _Parser(argparse.ArgumentParser):
+class OneLineParser(argparse.ArgumentParser):
     """argparse that reports a usage error as one line and exit code 2."""
 
     def error(self, message: str):
@@ -107,14 +107,31 @@ def _frequencies(args) -> tuple[float, ...]:
 
 
 def _run_folder(out: Path | None, kind: str) -> Path:
-    """The output folder of a run: `out`, which must be new or empty, or runs/<kind>-<date>-<time>."""
+    """The output folder of a run: `out`, which must be new or empty, or runs/<kind>-<date>-<time>;
+    checked before any work (the folder itself is made when the run is done, see sim.io.staged_folder)."""
     import time as _time
+
+    from sim.io import check_target
 
     folder = Path(out) if out else Path("runs") / _time.strftime(f"{kind}-%Y%m%d-%H%M%S")
     if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
         raise InputError(f"--out: expected a new or empty folder, got {folder}, which "
                          f"{'is a file' if not folder.is_dir() else 'has files in it'}")
-    return folder
+    return check_target(folder, "--out")
+
+
+def _recording_request(args, out: Path) -> Path | None:
+    """The --rrd target (None without --rrd), its options checked before any work."""
+    from sim.recording import DEFAULT_MAGNIFY, check_magnify, check_rrd_path
+
+    if args.rrd is None:
+        given = [o for o, v in (("--magnify", args.magnify), ("--rrd-omega", getattr(args, "rrd_omega", None)))
+                 if v is not None]
+        if given:
+            raise InputError(f"{given[0]}: expected together with --rrd FILE, got it without")
+        return None
+    args.magnify = check_magnify(DEFAULT_MAGNIFY if args.magnify is None else args.magnify)
+    return check_rrd_path(args.rrd, out)
 
 
 def _versions() -> dict:
@@ -131,19 +148,19 @@ def _versions() -> dict:
 def cmd_sweep(args) -> int:
     from sim.bodeplot import bode_plot
     from sim.frf import sweep_csv_text
-    from sim.io import dumps, write_atomic
+    from sim.io import dumps, staged_folder, write_atomic
     from sim.sweep import run_sweep, sweep_job, sweep_rows
-
-    from sim.recording import check_magnify, check_rrd_path
 
     job = sweep_job(args.model, args.config, args.controller, _frequencies(args), args.amplitude_deg)
     out = _run_folder(args.out, "sweep")
-    rrd = check_rrd_path(args.rrd) if args.rrd else None
-    check_magnify(args.magnify)
+    rrd = _recording_request(args, out)
+    if rrd:
+        from sim.recording import check_omega_timeline
+
+        check_omega_timeline(job.frequencies_rad_s)
     trace_omega = _traced_frequency(job, args.rrd_omega) if rrd else None
     result = run_sweep(job, progress=_progress_bar("sweep"), trace_omega=trace_omega)
     rows = sweep_rows(result)
-    csv_text = sweep_csv_text(rows)
     run = {
         "kind": "sweep", "model": job.model, "config": job.config, "preset": job.preset, "amplitude_deg": job.amplitude_deg,
         "frequencies_rad_s": list(job.frequencies_rad_s), "measure_periods": job.measure_periods,
@@ -153,12 +170,13 @@ def cmd_sweep(args) -> int:
         "versions": _versions(),
         "data": "synthetic: produced by the simulator, not measured",
     }
-    out.mkdir(parents=True, exist_ok=True)
-    write_atomic(out / "frequency_response.csv", csv_text)
-    bode_plot(rows, out / "bode.png", title=f"{Path(job.model).name}, preset {job.preset}, {job.amplitude_deg} deg (synthetic)")
-    write_atomic(out / "run.json", dumps(run))  # last of the run's own files: a folder with run.json is complete
+    with staged_folder(out) as stage:  # complete or absent, also when interrupted
+        write_atomic(stage / "frequency_response.csv", sweep_csv_text(rows))
+        bode_plot(rows, stage / "bode.png",
+                  title=f"{Path(job.model).name}, preset {job.preset}, {job.amplitude_deg} deg (synthetic)")
+        write_atomic(stage / "run.json", dumps(run))
     written = None
-    if rrd:
+    if rrd:  # after the folder: an interrupted recording loses nothing already finished
         tr = result.trace
         shown = (f"the {tr.omega_rad_s:g} rad/s instance (settles for {tr.settle_s:.3g} s, then fitted over "
                  f"{tr.measure_s:.3g} s)")
@@ -182,10 +200,7 @@ def _traced_frequency(job, wanted: float | None) -> float:
 
     freqs = np.array(job.frequencies_rad_s)
     if wanted is not None:
-        if not np.any(np.isclose(freqs, wanted, rtol=1e-9, atol=0.0)):
-            raise InputError(f"--rrd-omega: expected one of the sweep's frequencies "
-                             f"({', '.join(f'{w:g}' for w in freqs)} rad/s), got {wanted!r}")
-        return float(wanted)
+        return float(wanted)  # run_sweep checks it is one of the sweep's, before it runs
     setup = load_setup(job.model, job.config)
     modes = plant_modes(plant_state_space(setup.plant, setup.hydraulics)).composite_poles
     target = modes[0].omega_rad_s if modes else float(np.median(freqs))
@@ -205,6 +220,7 @@ def _write_recording(path, out: Path, run: dict, magnify: float, shown: str, **c
     import dataclasses
 
     from control import select_preset
+    from hydraulics.params import UNITS
     from sim.plant import load_setup
     from sim.recording import markdown_note, write_recording
     from sim.report import build_report, render_markdown
@@ -223,7 +239,7 @@ def _write_recording(path, out: Path, run: dict, magnify: float, shown: str, **c
            "10 dB, 90 deg). " if bode else ""))
     extra = markdown_note(None, {
         "how to read it": guide,
-        "hydraulic parameters (SI, see hydraulics/params.py)": dataclasses.asdict(setup.hydraulics),
+        "hydraulic parameters (SI)": {f"{k}, {UNITS[k]}": v for k, v in dataclasses.asdict(setup.hydraulics).items()},
         f"controller preset {spec.name}": {k: v for k, v in dataclasses.asdict(spec).items() if v not in (None, ())},
     })
     try:
@@ -235,25 +251,19 @@ def _write_recording(path, out: Path, run: dict, magnify: float, shown: str, **c
 
 
 def cmd_simulate(args) -> int:
-    from sim.io import dumps, write_atomic
+    from sim.io import dumps, staged_folder, write_atomic
     from sim.scenarios import (DEFAULT_AMPLITUDE_DEG, SCENARIOS, SINE_SCENARIOS, Scenario, run_scenario,
                                scenario_csv_text, scenario_summary)
     from sim.timeplot import scenario_plot
 
-    from sim.recording import check_magnify, check_rrd_path
-
     amp = DEFAULT_AMPLITUDE_DEG[args.scenario] if args.amplitude_deg is None else args.amplitude_deg
     sc = Scenario(args.scenario, args.duration_s, amp, args.frequency_rad_s)
     out = _run_folder(args.out, args.scenario)
-    rrd = check_rrd_path(args.rrd) if args.rrd else None
-    check_magnify(args.magnify)
+    rrd = _recording_request(args, out)
     run = run_scenario(sc, args.model, args.config, args.controller, record_qpos=rrd is not None,
                        progress=_progress_bar(args.scenario))
     ts = run.series
     title = f"{args.scenario}: {Path(run.model).name}, preset {run.preset}, {amp} deg (synthetic)"
-    out.mkdir(parents=True, exist_ok=True)
-    write_atomic(out / "timeseries.csv", scenario_csv_text(ts))
-    scenario_plot(ts, out / "timeseries.png", title=title)
     info = {
         "kind": "scenario", "scenario": sc.name, "description": SCENARIOS[sc.name], "model": run.model,
         "config": None if args.config is None else str(args.config), "preset": run.preset,
@@ -262,9 +272,12 @@ def cmd_simulate(args) -> int:
         "samples": len(ts.time), "summary": scenario_summary(ts, sc), "versions": _versions(),
         "data": "synthetic: produced by the simulator, not measured",
     }
-    write_atomic(out / "run.json", dumps(info))  # last of the run's own files: a folder with run.json is complete
+    with staged_folder(out) as stage:  # complete or absent, also when interrupted
+        write_atomic(stage / "timeseries.csv", scenario_csv_text(ts))
+        scenario_plot(ts, stage / "timeseries.png", title=title)
+        write_atomic(stage / "run.json", dumps(info))
     written = None
-    if rrd:
+    if rrd:  # after the folder: an interrupted recording loses nothing already finished
         written = _write_recording(rrd, out, info, args.magnify, f"the `{sc.name}` scenario ({sc.duration_s:g} s)",
                                    series=ts, model=run.setup.plant.model)
         info["recording"] = {"path": None if written is None else str(written), "magnify": args.magnify}
@@ -276,18 +289,20 @@ def cmd_simulate(args) -> int:
 
 def _recording_options(parser) -> None:
     parser.add_argument("--rrd", type=Path, default=None,
-                        help="also write an offline Rerun recording to this .rrd file (3-D engine, signals, Bode data, "
-                             "run note); a logging failure warns and the run goes on (default: none)")
-    parser.add_argument("--magnify", type=float, default=10.0,
-                        help="factor on the compliant mounts' deflection in the recording's magnified 3-D view; "
-                             "0 leaves that view out (default 10)")
+                        help="also write an offline Rerun recording to this .rrd file, replaced if it exists (3-D "
+                             "engine, signals, Bode data, run note); a logging failure warns and the run goes on "
+                             "(default: none)")
+    parser.add_argument("--magnify", type=float, default=None,
+                        help="with --rrd: factor on the compliant mounts' deflection in the recording's magnified 3-D "
+                             "view, 0 to 1000; 0 leaves that view out (default 10)")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="gimbal", description="Engine-gimbal thrust-vector-control actuator simulator (SI units inside).",
-                epilog="Exit codes: 0 success, 1 a check failed, 2 bad input.")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    common = _Parser(add_help=False)
+    p = OneLineParser(prog="gimbal",
+                      description="Engine-gimbal thrust-vector-control actuator simulator (SI units inside).",
+                      epilog="Exit codes: 0 success, 1 a check failed, 2 bad input.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
+    common = OneLineParser(add_help=False)
     common.add_argument("--config", type=Path, default=None, help="TOML configuration (default: configs/default.toml)")
 
     lin = sub.add_parser("linearize", parents=[common], help="poles and zeros of the linearized plant",
@@ -316,8 +331,8 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", type=Path, default=None, help="output folder, new or empty (default: runs/sweep-<date>-<time>)")
     _recording_options(sw)
     sw.add_argument("--rrd-omega", type=float, default=None,
-                    help="which frequency's instance the recording shows in 3-D and over time, rad/s, one of the "
-                         "sweep's (default: the one nearest the first composite rod-loop resonance)")
+                    help="with --rrd: which frequency's instance the recording shows in 3-D and over time, rad/s, "
+                         "one of the sweep's (default: the one nearest the first composite rod-loop resonance)")
     sw.set_defaults(func=cmd_sweep)
 
     from sim.scenarios import SCENARIOS

@@ -9,7 +9,7 @@ Compute functions return data, drawing functions only draw (design note, sec. 7)
 * `bode_axes`, `draw`, `mark`, `shade`, `note`, `legend_outside` -- the paper's look: amplitude
   (and phase) over log omega, the simulated sweep as markers, the linearized loop as lines,
   references thin and dashed;
-* `save_png` (atomic) and `figure_main`, the scripts' command line: ``--out PNG`` and ``--quick``;
+* `figure_main`, the scripts' command line: ``--out PNG`` and ``--quick``;
   bad input is one error line on stderr and exit code 2.
 
 Frequencies in rad/s, everything else SI; dB and degrees only in the records and on the axes.
@@ -18,7 +18,6 @@ Frequencies in rad/s, everything else SI; dB and degrees only in the records and
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -174,31 +173,15 @@ def legend_outside(ax) -> None:
     ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0))
 
 
-def save_png(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
-    """Write the figure as PNG atomically (sim.io.save_figure)."""
-    return save_figure(fig, path, dpi=dpi)
-
-
-# ---- command line --------------------------------------------------------------------------------
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
-
-
 def output_path(out: Path) -> Path:
-    """The PNG path, its folder created; InputError if it is not a .png name or cannot be written."""
+    """The PNG path, checked (not created): InputError if it is not a .png name or cannot be written."""
+    from sim.io import check_target
+
     if out.suffix.lower() != ".png":
         raise InputError(f"--out: expected a file name ending in .png, got {str(out)!r}")
     if out.is_dir():
         raise InputError(f"--out: expected a file name, got the folder {str(out)!r}")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out: cannot create the folder {str(out.parent)!r}: {exc.strerror or exc}") from None
-    if not os.access(out.parent, os.W_OK):
-        raise InputError(f"--out: cannot write into the folder {str(out.parent)!r}")
-    return out
+    return check_target(out, "--out")
 
 
 def figure_main(doc: str, default_name: str, compute: Callable, plot: Callable, describe: Callable,
@@ -208,7 +191,9 @@ def figure_main(doc: str, default_name: str, compute: Callable, plot: Callable, 
     from control import ControlError
     from hydraulics import HydraulicParamsError
 
-    p = _Parser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    from sim.cli import OneLineParser
+
+    p = OneLineParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", type=Path, default=Path("runs") / "figures" / default_name,
                    help=f"PNG to write (default: runs/figures/{default_name})")
     p.add_argument("--quick", action="store_true", help="reduced settings for CI (few frequencies, short fits)")
@@ -218,7 +203,7 @@ def figure_main(doc: str, default_name: str, compute: Callable, plot: Callable, 
         data = compute(args.quick)
         fig = plot(data)
         try:
-            save_png(fig, out)
+            save_figure(fig, out)
         except OSError as exc:
             raise InputError(f"--out: cannot write {str(out)!r}: {exc.strerror or exc}") from None
     except (InputError, ControlError, HydraulicParamsError) as exc:

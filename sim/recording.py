@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import os
 import sys
+import uuid
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -35,6 +36,8 @@ from sim.errors import InputError
 from sim.model import GIMBAL_JOINT, ROD_JOINT
 
 TIMELINE = "sim_time"
+DEFAULT_MAGNIFY = 10.0  # the compliant mounts deflect about 0.4 deg at 70 rad/s, 0.5 deg command: 4 deg shown
+MAX_MAGNIFY = 1000.0  # beyond this a deflection is no longer small against a turn
 OMEGA_TIMELINE = "omega_mrad_s"  # sequence timelines are integers: omega in milli-rad/s
 STRICT_ENV = "GIMBAL_RRD_STRICT"  # "1": a logging failure is an error, not a warning (the tests)
 
@@ -76,21 +79,35 @@ def _warn(message: str) -> None:
     print(f"warning: --rrd: {message}", file=sys.stderr)
 
 
-def check_rrd_path(path) -> Path:
-    """Validate an --rrd target before any work: a .rrd file whose folder exists."""
+def check_rrd_path(path, out: Path | None = None) -> Path:
+    """Validate an --rrd target before any work: a .rrd file we may create, either inside the run
+    folder `out` (made by the run) or anywhere writable; returns it absolute."""
+    from sim.io import check_target
+
     path = Path(path)
     if path.suffix != ".rrd":
         raise InputError(f"--rrd: expected a file name ending in .rrd, got {str(path)!r}")
     if path.is_dir():
         raise InputError(f"--rrd: expected a file, got the folder {path}")
-    if not path.parent.is_dir():
-        raise InputError(f"--rrd: expected an existing folder for {path.name}, got {path.parent} (no such folder)")
+    path = path.resolve()
+    if out is not None and path == Path(out).resolve():
+        raise InputError(f"--rrd: expected a file apart from the --out folder, got the same path {path}")
+    if out is None or path.parent != Path(out).resolve():
+        check_target(path, "--rrd")
     return path
 
 
+def check_omega_timeline(frequencies) -> None:
+    """The Bode scalars sit on an integer timeline in milli-rad/s: frequencies must differ there."""
+    keys = np.round(1000 * np.asarray(frequencies, float)).astype(np.int64)
+    if len(np.unique(keys)) != len(keys):
+        raise InputError("--rrd: expected sweep frequencies at least 0.001 rad/s apart (the recording's omega "
+                         "timeline is in milli-rad/s), got two closer than that")
+
+
 def check_magnify(factor: float) -> float:
-    if not (np.isfinite(factor) and factor >= 0):
-        raise InputError(f"--magnify: expected a factor >= 0 (0: no magnified view), got {factor!r}")
+    if not (np.isfinite(factor) and 0 <= factor <= MAX_MAGNIFY):
+        raise InputError(f"--magnify: expected a factor from 0 (no magnified view) to {MAX_MAGNIFY:g}, got {factor!r}")
     return factor
 
 
@@ -104,7 +121,7 @@ class Recording:
         self.path = Path(path)
         self.strict = os.environ.get(STRICT_ENV) == "1" if strict is None else strict
         self.tmp = self.path.with_name(f".{self.path.name}.partial")
-        self.stream = rr.RecordingStream(app_id, recording_id=f"{app_id}-{self.path.stem}")
+        self.stream = rr.RecordingStream(app_id, recording_id=str(uuid.uuid4()))  # two runs never merge
         self.stream.save(str(self.tmp))
         self.failures: list[str] = []
 
@@ -120,10 +137,12 @@ class Recording:
             _warn(f"could not log {what} ({type(exc).__name__}: {exc}); the recording lacks it")
 
     def close(self, blueprint=None) -> Path | None:
-        """Send the blueprint, flush, and move the file into place; returns the path (None if it failed)."""
-        try:
-            if blueprint is not None:
+        """Send the blueprint, flush, and move the file into place; returns the path (None if it failed).
+        Interrupted (Ctrl-C), it removes the temporary file and re-raises."""
+        if blueprint is not None:
+            with self.part("blueprint"):
                 self.stream.send_blueprint(blueprint, make_active=True, make_default=True)
+        try:
             self.stream.flush()
             self.stream.disconnect()
             os.replace(self.tmp, self.path)
@@ -134,10 +153,15 @@ class Recording:
                 raise
             _warn(f"could not write {self.path} ({type(exc).__name__}: {exc}); no recording")
             return None
+        except BaseException:
+            self.discard()
+            raise
 
     def discard(self) -> None:
         try:
             self.stream.disconnect()
+        except Exception:  # already disconnected or broken: the file goes anyway
+            pass
         finally:
             if self.tmp.exists():
                 self.tmp.unlink()
@@ -156,7 +180,9 @@ def log_signals(rec: Recording, ts, column: int = 0) -> list[str]:
             continue
         values = np.asarray(ts[signal][:, column], float)
         if not np.any(np.isfinite(values)):
-            continue
+            continue  # a block the controller does not have (nan)
+        if signal.startswith("control/") and "gate" not in signal and not np.any(values):
+            continue  # a term that is identically zero in this preset (e.g. DPF in `paper`)
         with rec.part(entity):
             rec.stream.log(entity, rr.SeriesLines(names=label, widths=1.5), static=True)
             rec.stream.send_columns(entity, indexes=[times], columns=rr.Scalars.columns(scalars=values))
@@ -166,9 +192,14 @@ def log_signals(rec: Recording, ts, column: int = 0) -> list[str]:
 
 # -- 3-D scene ---------------------------------------------------------------------------------
 
+_DEFAULT_GEOM_RGBA = np.array([0.5, 0.5, 0.5, 1.0])
+
+
 def _rgba(model: mujoco.MjModel, g: int) -> np.ndarray:
+    """MuJoCo's rule: a geom's own rgba if it set one (not the default), else its material's."""
     mat = model.geom_matid[g]
-    rgba = model.mat_rgba[mat] if mat >= 0 else model.geom_rgba[g]
+    own = model.geom_rgba[g]
+    rgba = model.mat_rgba[mat] if mat >= 0 and np.allclose(own, _DEFAULT_GEOM_RGBA) else own
     return (np.clip(rgba, 0, 1) * 255).astype(np.uint8)
 
 
@@ -195,9 +226,20 @@ def _geom_archetype(rr, model: mujoco.MjModel, g: int):
         m = model.geom_dataid[g]
         v0, nv = model.mesh_vertadr[m], model.mesh_vertnum[m]
         f0, nf = model.mesh_faceadr[m], model.mesh_facenum[m]
-        return rr.Mesh3D(vertex_positions=model.mesh_vert[v0:v0 + nv], triangle_indices=model.mesh_face[f0:f0 + nf],
+        vert, face = model.mesh_vert[v0:v0 + nv], model.mesh_face[f0:f0 + nf]
+        return rr.Mesh3D(vertex_positions=vert, triangle_indices=face, vertex_normals=_vertex_normals(vert, face),
                          albedo_factor=colour)
     return None
+
+
+def _vertex_normals(vert: np.ndarray, face: np.ndarray) -> np.ndarray:
+    """Unit vertex normals: the area-weighted sum of the adjacent faces' normals (smooth shading)."""
+    a, b, c = vert[face[:, 0]], vert[face[:, 1]], vert[face[:, 2]]
+    n_face = np.cross(b - a, c - a)
+    normals = np.zeros_like(vert, dtype=float)
+    for k in range(3):
+        np.add.at(normals, face[:, k], n_face)
+    return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
 
 
 def _name(model, objtype, i: int) -> str:
@@ -291,7 +333,9 @@ def _grid_lines(omega: np.ndarray, y_lo: float, y_hi: float, y_step: float, y_sc
         ticks.append([x0 - 12, y_scale * y])
         labels.append(f"{y:g}")
     ticks.append([x1 + 10, max(y0, y1) + 6])
-    labels.append(f"omega, rad/s ({unit})")
+    labels.append("omega, rad/s")
+    ticks.append([x0 - 12, min(y0, y1) - 6])
+    labels.append(unit)
     return strips, ticks, labels
 
 
@@ -380,8 +424,11 @@ def blueprint(signals: list[str], magnify: float | None, bode: bool, scene: bool
         return rrb.TimeSeriesView(origin="/", contents=[f"+ /{s}" for s in wanted], name=name) if wanted else None
 
     plots = [v for v in (series("rod and load: X_c, X_p, X_L1 (m)", ("command/", "actuator/x_p", "load/x_l1")),
+                         series("gimbal angle (rad)", ("load/gimbal_angle",)),
                          series("pressures (Pa)", ("hydraulics/",)),
+                         series("rod force (N)", ("actuator/rod_force",)),
                          series("valve: current (A), spool", ("valve/",)),
+                         series("rod velocity (m/s)", ("actuator/rod_velocity",)),
                          series("controller terms (m of rod command)", ("control/error", "control/notch", "control/pid",
                                                                         "control/feedforward", "control/dpf",
                                                                         "control/output")),
@@ -398,14 +445,19 @@ def blueprint(signals: list[str], magnify: float | None, bode: bool, scene: bool
             rrb.Vertical(rrb.Spatial2DView(origin="bode_log/amplitude", name="Bode amplitude, dB over log omega"),
                          rrb.Spatial2DView(origin="bode_log/phase", name="Bode phase, deg over log omega"),
                          name="Bode (log omega)"),
-            rrb.TimeSeriesView(origin="bode", name="Bode values over omega (timeline omega_mrad_s)"),
+            rrb.Vertical(rrb.TimeSeriesView(origin="/", contents=["+ /bode/*/amplitude_db/**"],
+                                            name="amplitude_db over omega (timeline omega_mrad_s)"),
+                         rrb.TimeSeriesView(origin="/", contents=["+ /bode/*/phase_deg/**"],
+                                            name="phase_deg over omega (timeline omega_mrad_s)"),
+                         name="Bode values"),
             active_tab=0))
     left.append(rrb.TextDocumentView(origin="run", name="run"))
-    right = [rrb.Vertical(*plots)] if plots else []
-    return rrb.Blueprint(rrb.Horizontal(rrb.Vertical(*left), *right), collapse_panels=False)
+    right = [rrb.Grid(*plots, grid_columns=2)] if plots else []
+    return rrb.Blueprint(rrb.Horizontal(rrb.Vertical(*left), *right), rrb.TimePanel(timeline=TIMELINE),
+                         collapse_panels=False)
 
 
-def write_recording(path, *, series=None, model: mujoco.MjModel | None = None, magnify: float | None = 20.0,
+def write_recording(path, *, series=None, model: mujoco.MjModel | None = None, magnify: float | None = DEFAULT_MAGNIFY,
                     bode_rows=None, markdown: str = "", strict: bool | None = None) -> Path | None:
     """Write one recording: the signals and scene of `series` (a TimeSeries with qpos in `model`'s
     order, one instance), the Bode rows, and the note.  Returns the path, or None when writing failed
@@ -433,4 +485,4 @@ def write_recording(path, *, series=None, model: mujoco.MjModel | None = None, m
     except BaseException:
         rec.discard()
         raise
-    return rec.close(bp)
+    return rec.close(bp)  # discards the file itself if interrupted

@@ -325,10 +325,17 @@ def _sweep(run_dir: Path, run: dict, path: Path) -> dict:
     csv_path = run_dir / SWEEP_CSV
     if not csv_path.is_file():
         raise InputError(f"{run_dir}: expected {SWEEP_CSV} for a sweep run, found none")
+    if not csv_path.read_bytes().endswith(b"\n"):
+        raise InputError(f"{csv_path}: expected a complete table ending in a newline, got a truncated file")
     responses = read_frf_table(csv_path)
     if responses[0].channel is None:
         raise InputError(f"{csv_path}: expected the sweep format (omega_rad_s,channel,source,amplitude_db,"
                          f"phase_deg), got the plain format without channel and source")
+    present = {(r.channel, r.source) for r in responses}
+    missing = [f"{ch}/{src}" for ch in valid for src in ("simulated", "linearized") if (ch, src) not in present]
+    if missing:
+        raise InputError(f"{csv_path}: expected every channel of {RUN_JSON} simulated and linearized, got none for "
+                         f"{', '.join(missing)} (a truncated or foreign table)")
     invalid = tuple(ch for ch, ok in valid.items() if ok is False)
     kept = [r for r in responses if r.channel not in invalid]
     by_key = {(r.channel, r.source): r for r in kept}

@@ -19,6 +19,7 @@ SCENARIOS = {
     "pressure-loss": "a sine while the supply drops to 40 % of nominal at mid-run (Eq. 23 gate)",
     "stroke-end": "a step beyond the 8 deg stroke (default 10 deg): the command limiter and the Eq. 24 gate",
 }
+MAX_DURATION_S = 600.0  # 6e5 samples of about 35 signals at 1 kHz: some 170 MB in memory; longer runs are split
 SINE_SCENARIOS = ("sine", "pressure-loss")  # the ones --frequency-rad-s applies to
 DEFAULT_AMPLITUDE_DEG = {"step": 1.0, "sine": 0.5, "startup": 1.0, "pressure-loss": 0.5, "stroke-end": 10.0}
 
@@ -48,8 +49,8 @@ class Scenario:
     def __post_init__(self):
         if self.name not in SCENARIOS:
             raise InputError(f"scenario: expected one of {', '.join(SCENARIOS)}, got {self.name!r}")
-        if not self.duration_s > 0:
-            raise InputError(f"scenario duration: expected > 0 s, got {self.duration_s!r}")
+        if not 0 < self.duration_s <= MAX_DURATION_S:
+            raise InputError(f"scenario duration: expected 0 < duration <= {MAX_DURATION_S:g} s, got {self.duration_s!r}")
         if not self.frequency_rad_s > 0:
             raise InputError(f"scenario frequency: expected > 0 rad/s, got {self.frequency_rad_s!r}")
         if not 0 < abs(self.amplitude_deg) < 90:
@@ -75,12 +76,15 @@ def run_scenario(sc: Scenario, model=None, config=None, preset=None, record_qpos
 
     from sim.cosim import ConstantSupply, CoSimulation, startup_ramp, supply_loss
     from sim.plant import load_setup
+    from sim.sweep import validate_frequencies
 
     setup = load_setup(model, config)
     cfg = setup.config
     h = cfg.simulation.control_period
     if sc.duration_s < h:
         raise InputError(f"scenario duration: expected at least one control cycle ({h} s), got {sc.duration_s!r}")
+    if sc.name in SINE_SCENARIOS:
+        validate_frequencies((sc.frequency_rad_s,), h)  # below the control Nyquist limit, as in a sweep
     spec = select_preset(cfg.control, preset)
     p_s = setup.hydraulics.supply_pressure
     supply = {"startup": startup_ramp(p_s, 0.5), "pressure-loss": supply_loss(p_s, 0.5 * sc.duration_s, 0.4 * p_s)}.get(

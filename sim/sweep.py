@@ -158,14 +158,14 @@ def run_sweep(job: SweepJob, progress: Callable[[float], None] | None = None,
     arm, stroke = single.plant.arm, single.plant.half_stroke
     amp_rad = np.radians(job.amplitude_deg)
     limit = min(stroke, single.config.command.stroke_limit)
-    if not (job.amplitude_deg > 0 and arm * np.sin(min(amp_rad, np.pi / 2)) <= limit):
+    if not (job.amplitude_deg > 0 and arm * np.sin(min(amp_rad, np.pi / 2)) <= limit * (1 + 1e-9)):  # 8 deg itself
         raise InputError(f"sweep amplitude: expected 0 < amplitude with R sin(amplitude) within the "
                          f"{limit:.4f} m command stroke limit (half-stroke {stroke:.3f} m), got {job.amplitude_deg!r} deg")
     traced = None
     if trace_omega is not None:
         hits = np.flatnonzero(np.isclose(freqs, trace_omega, rtol=1e-9, atol=0.0))
         if not hits.size:
-            raise InputError(f"traced frequency: expected one of the sweep's frequencies "
+            raise InputError(f"traced frequency (--rrd-omega): expected one of the sweep's frequencies "
                              f"({', '.join(f'{w:g}' for w in freqs)} rad/s), got {trace_omega!r}")
         traced = int(hits[0])
     trace = None

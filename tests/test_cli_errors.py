@@ -201,3 +201,10 @@ def test_every_option_states_its_default():
 def test_help_exits_zero(name):
     r = gimbal(name, "--help")
     assert r.returncode == 0 and "usage: gimbal " + name in r.stdout
+
+
+@pytest.mark.parametrize("command", [("sweep", "--frequencies", "10"), ("simulate", "--scenario", "step")])
+def test_out_that_cannot_be_made(tmp_path, command):
+    """--out under a file is refused before any work: one line, exit 2."""
+    (tmp_path / "blocker").write_text("a file")
+    _assert_bad_input(gimbal(*command, "--out", tmp_path / "blocker" / "run"), "--out", "is a file")

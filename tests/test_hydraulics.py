@@ -117,3 +117,11 @@ def test_volumes_follow_the_rod():
     v_a, v_b = p.chamber_volumes(0.05)
     assert v_a - v_b == pytest.approx(2 * p.piston_area * 0.05)
     assert dataclasses.replace(p, dead_volume=1e-3).oil_column_stiffness() < p.oil_column_stiffness()
+
+
+def test_every_parameter_has_a_unit():
+    from dataclasses import fields
+
+    from hydraulics.params import UNITS, HydraulicParams
+
+    assert list(UNITS) == [f.name for f in fields(HydraulicParams)]

@@ -2,6 +2,7 @@
 against the simulation's own arrays, and accepted by `rerun rrd verify`."""
 
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -150,8 +151,7 @@ def test_sweep_recording_bode_values_equal_the_csv(sweep_run):
             assert entity in rec, entity
             omega_m, v = _scalars(rec[entity], time="omega_mrad_s")
             np.testing.assert_array_equal(omega_m, np.round(1000 * r.omega_rad_s))
-            # the CSV is written with 6 decimals; the recording holds the unrounded values
-            np.testing.assert_allclose(v, values, rtol=0, atol=1e-6)
+            np.testing.assert_array_equal(v, values)  # the CSV holds full precision (repr), the recording float64
     assert {"/bode_log/amplitude/x_l1/simulated", "/bode_log/phase/x_l1/linearized",
             "/bode_log/amplitude/grid"} <= set(rec)
 
@@ -184,6 +184,44 @@ def test_sweep_recording_values_equal_the_simulation(sweep_run):
     for r in sweep_rows(result):
         np.testing.assert_array_equal(_scalars(rec[f"/bode/{r.channel}/amplitude_db/{r.source}"], "omega_mrad_s")[1],
                                       r.amplitude_db)
+
+
+def _blueprint_views(path: Path) -> list[tuple[str, str, list[str]]]:
+    """(view class, origin, content queries) of every view in the recording's blueprint."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(path))
+    views: dict = {}
+    for chunk in reader.stream(store=reader.blueprints()[0]).to_chunks():
+        batch, entity = chunk.to_record_batch(), str(chunk.entity_path)
+        view = entity.split("/ViewContents")[0]
+        if "ViewBlueprint:class_identifier" in batch.schema.names:
+            views.setdefault(view, {})["class"] = batch.column("ViewBlueprint:class_identifier").to_pylist()[0][0]
+            views[view]["origin"] = batch.column("ViewBlueprint:space_origin").to_pylist()[0][0]
+        if "ViewContents:query" in batch.schema.names:
+            views.setdefault(view, {})["query"] = batch.column("ViewContents:query").to_pylist()[0]
+    return [(v["class"], v["origin"], v.get("query", [])) for v in views.values()]
+
+
+@pytest.mark.parametrize("which", ["step", "sweep"])
+def test_blueprint_views_show_logged_entities(step_run, sweep_run, which):
+    """Every view of the saved layout points at something in the recording: no empty panel."""
+    path, rec = (step_run if which == "step" else sweep_run)[:2]
+    views = _blueprint_views(path)
+    kinds = {k for k, _, _ in views}
+    assert {"3D", "TimeSeries", "TextDocument"} <= kinds and (which == "step" or "2D" in kinds)
+    for kind, origin, queries in views:
+        root = "/" + origin.strip("/")
+        assert any(e == root or e.startswith(root.rstrip("/") + "/") for e in rec), (kind, origin)
+        for q in queries:
+            if q.startswith("+ ") and "*" not in q:
+                assert q[2:] in rec, (kind, q)
+            elif q.startswith("+ "):  # a pattern such as /bode/*/amplitude_db/**
+                parts = q[2:].split("/")
+                assert any(len(e.split("/")) >= len(parts) - 1 and all(
+                    p in ("*", "**") or p == ep for p, ep in zip(parts, e.split("/"))) for e in rec), (kind, q)
+    shown = {q[2:] for _, _, queries in views for q in queries if q.startswith("+ /") and "*" not in q}
+    assert {"/actuator/rod_force", "/hydraulics/p_a", "/load/gimbal_angle", "/control/notch/out"} <= shown
 
 
 def test_rerun_verifies_both_files(step_run, sweep_run):
@@ -230,14 +268,34 @@ def test_an_interrupted_recording_leaves_no_file(tmp_path):
 
 
 @pytest.mark.parametrize("args, what", [
-    (("simulate", "--scenario", "step", "--rrd", "/nonexistent-folder/x.rrd"), "--rrd"),
+    (("simulate", "--scenario", "step", "--rrd", "blocker/x.rrd"), "is a file"),
     (("simulate", "--scenario", "step", "--rrd", "out.txt"), ".rrd"),
     (("simulate", "--scenario", "step", "--rrd", "x.rrd", "--magnify", "-1"), "--magnify"),
+    (("simulate", "--scenario", "step", "--rrd", "x.rrd", "--magnify", "nan"), "--magnify"),
+    (("simulate", "--scenario", "step", "--rrd", "x.rrd", "--magnify", "1e6"), "--magnify"),
+    (("simulate", "--scenario", "step", "--magnify", "5"), "together with --rrd"),
+    (("sweep", "--frequencies", "20,70", "--rrd-omega", "70"), "together with --rrd"),
     (("sweep", "--frequencies", "20,70", "--rrd", "x.rrd", "--rrd-omega", "50"), "--rrd-omega"),
+    (("sweep", "--frequencies", "20,20.0004", "--rrd", "x.rrd"), "0.001 rad/s apart"),
+    (("sweep", "--frequencies", "20,70", "--rrd", "run"), ".rrd"),
 ])
 def test_recording_bad_input(tmp_path, args, what):
-    args = tuple(str(tmp_path / a) if a in ("x.rrd", "out.txt") else a for a in args)
+    (tmp_path / "blocker").write_text("a file, not a folder")
+    args = tuple(str(tmp_path / a) if a in ("x.rrd", "out.txt", "blocker/x.rrd") else a for a in args)
     r = _gimbal(*args, "--out", str(tmp_path / "run"), timeout=120)
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert r.returncode == 2 and len(lines) == 1 and what in lines[0] and "Traceback" not in r.stderr
-    assert not (tmp_path / "run").exists() and not list(tmp_path.glob("*.rrd"))
+    assert r.returncode == 2 and len(lines) == 1 and what in lines[0] and "Traceback" not in r.stderr, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["blocker"]  # no run folder, no recording
+
+
+def test_recording_may_go_into_the_run_folder(tmp_path):
+    """--rrd inside --out: the folder is made by the run, then the recording is added to it, and
+    run.json names it by its absolute path."""
+    out = tmp_path / "run"
+    r = _gimbal("simulate", "--scenario", "step", "--duration-s", "0.05", "--out", str(out),
+                "--rrd", str(out / "step.rrd"), "--magnify", "0")
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["run.json", "step.rrd", "timeseries.csv", "timeseries.png"]
+    info = json.loads((out / "run.json").read_text())
+    assert info["recording"] == {"path": str((out / "step.rrd").resolve()), "magnify": 0.0}
+    assert "/engine_magnified/nozzle" not in _read(out / "step.rrd")  # --magnify 0: no magnified view

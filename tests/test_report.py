@@ -304,11 +304,20 @@ def _bad(kind, run):
     if kind == "malformed sweep CSV":
         _edit(run / "frequency_response.csv", ",x_p,simulated,", ",x_p,simulated,abc")
         return run, ("frequency_response.csv", "line 2", "expected a number", "'abc")
+    if kind == "truncated sweep CSV":  # cut mid-number, as an interrupted copy would leave it
+        path = run / "frequency_response.csv"
+        path.write_bytes(path.read_bytes()[:1500])
+        return run, ("frequency_response.csv", "truncated")
+    if kind == "sweep CSV without a channel":
+        path = run / "frequency_response.csv"
+        path.write_text("".join(ln for ln in path.read_text().splitlines(keepends=True) if ",open_loop_direct," not in ln))
+        return run, ("open_loop_direct/simulated", "truncated or foreign")
     raise AssertionError(kind)
 
 
 @pytest.mark.parametrize("kind", ["missing", "file", "no run.json", "malformed run.json", "not an object",
-                                  "unknown kind", "wrong type", "missing sweep CSV", "malformed sweep CSV"])
+                                  "unknown kind", "wrong type", "missing sweep CSV", "malformed sweep CSV",
+                                  "truncated sweep CSV", "sweep CSV without a channel"])
 def test_bad_sweep_folder(kind, sweep_dir, tmp_path):
     run = copy_of(sweep_dir, tmp_path)
     target, fragments = _bad(kind, run)

@@ -57,9 +57,30 @@ def test_stroke_end_command_is_clipped(tmp_path):
 @pytest.mark.parametrize("args, what", [
     (("--scenario", "nope"), "invalid choice"),
     (("--scenario", "step", "--duration-s", "-1"), "duration"),
+    (("--scenario", "step", "--duration-s", "1e9"), "duration <= 600 s"),
+    (("--scenario", "sine", "--frequency-rad-s", "1e9"), "Nyquist"),
 ])
 def test_simulate_bad_input(args, what):
     r = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", *args], cwd=REPO, capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 2 and what in r.stderr and "Traceback" not in r.stderr
     assert len([ln for ln in r.stderr.splitlines() if ln.strip()]) == 1
+
+
+@pytest.mark.parametrize("scenario, breaks", [("step", "sim.timeplot.scenario_plot"), ("step", "sim.io.dumps")])
+def test_interrupted_output_leaves_no_folder(tmp_path, monkeypatch, capsys, scenario, breaks):
+    """Ctrl-C while the run folder is being written: exit 130 and no folder, not a half-written one."""
+    import importlib
+
+    from sim.cli import main
+
+    module, name = breaks.rsplit(".", 1)
+
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(importlib.import_module(module), name, interrupt)
+    out = tmp_path / "run"
+    assert main(["simulate", "--scenario", scenario, "--duration-s", "0.05", "--out", str(out)]) == 130
+    assert list(tmp_path.iterdir()) == []  # neither run nor its .partial stage
+    assert "interrupted" in capsys.readouterr().err

@@ -44,7 +44,7 @@ def test_script_runs_quick(script, tmp_path):
 
 
 @pytest.mark.parametrize("script", FIGURES, ids=lambda p: p.name)
-@pytest.mark.parametrize("bad, what", [("blocker/sub/fig.png", "cannot create the folder"),
+@pytest.mark.parametrize("bad, what", [("blocker/sub/fig.png", "is a file"),
                                        ("fig.txt", "expected a file name ending in .png")])
 def test_figure_bad_out(script, tmp_path, bad, what):
     (tmp_path / "blocker").write_text("a file, not a folder")
