@@ -123,7 +123,6 @@ class Recording:
         self.tmp = self.path.with_name(f".{self.path.name}.partial")
         self.stream = rr.RecordingStream(app_id, recording_id=str(uuid.uuid4()))  # two runs never merge
         self.stream.save(str(self.tmp))
-        self.failures: list[str] = []
 
     @contextmanager
     def part(self, what: str):
@@ -133,7 +132,6 @@ class Recording:
         except Exception as exc:  # a recording must never take the run down with it
             if self.strict:
                 raise
-            self.failures.append(what)
             _warn(f"could not log {what} ({type(exc).__name__}: {exc}); the recording lacks it")
 
     def close(self, blueprint=None) -> Path | None:
