@@ -180,8 +180,7 @@ def cmd_sweep(args) -> int:
         tr = result.trace
         shown = (f"the {tr.omega_rad_s:g} rad/s instance (settles for {tr.settle_s:.3g} s, then fitted over "
                  f"{tr.measure_s:.3g} s)")
-        written = _write_recording(rrd, out, run, args.magnify, shown, series=tr.series, model=_scene_model(job.model),
-                                   bode_rows=rows)
+        written = _write_recording(rrd, out, run, args.magnify, shown, series=tr.series, bode_rows=rows)
         run["recording"] = {"path": None if written is None else str(written), "omega_rad_s": tr.omega_rad_s,
                             "settle_s": tr.settle_s, "measure_s": tr.measure_s, "magnify": args.magnify}
         write_atomic(out / "run.json", dumps(run))
@@ -207,25 +206,20 @@ def _traced_frequency(job, wanted: float | None) -> float:
     return float(freqs[np.argmin(np.abs(np.log(freqs / target)))])
 
 
-def _scene_model(model_path):
-    from sim.model import load_mjcf
-
-    return load_mjcf(model_path)
-
-
-def _write_recording(path, out: Path, run: dict, magnify: float, shown: str, **content):
-    """Write the recording of a run whose folder `out` is complete; its note is the run's report plus
-    the parameters and a reading guide.  Returns the path, or None if it could not be written (a
-    warning said why)."""
+def _write_recording(path, out: Path, run: dict, magnify: float, shown: str, setup=None, **content):
+    """Write the recording of a run whose folder `out` is complete: the scene is posed on the run's
+    single-engine model (`setup`, loaded from the run's model and config if not given); the note is
+    the run's report plus the parameters and a reading guide.  Returns the path, or None if it could
+    not be written (a warning said why)."""
     import dataclasses
 
     from control import select_preset
     from hydraulics.params import UNITS
     from sim.plant import load_setup
-    from sim.recording import markdown_note, write_recording
+    from sim.recording import markdown_note, warn, write_recording
     from sim.report import build_report, render_markdown
 
-    setup = load_setup(run["model"], run["config"])
+    setup = setup or load_setup(run["model"], run["config"])
     spec = select_preset(setup.config.control, run["preset"])
     bode = bool(content.get("bode_rows"))
     guide = (
@@ -245,9 +239,9 @@ def _write_recording(path, out: Path, run: dict, magnify: float, shown: str, **c
     try:
         page = render_markdown(build_report(out), links=False)
     except Exception as exc:  # the recording must not take the run down: warn, keep the rest of the note
-        print(f"warning: --rrd: could not summarize the run for the note ({exc})", file=sys.stderr)
+        warn(f"could not summarize the run for the note ({exc})")
         page = f"# {Path(run['model']).name}, preset {run['preset']}\n"
-    return write_recording(path, magnify=magnify, markdown=page + "\n" + extra, **content)
+    return write_recording(path, model=setup.plant.model, magnify=magnify, markdown=page + "\n" + extra, **content)
 
 
 def cmd_simulate(args) -> int:
@@ -279,7 +273,7 @@ def cmd_simulate(args) -> int:
     written = None
     if rrd:  # after the folder: an interrupted recording loses nothing already finished
         written = _write_recording(rrd, out, info, args.magnify, f"the `{sc.name}` scenario ({sc.duration_s:g} s)",
-                                   series=ts, model=run.setup.plant.model)
+                                   setup=run.setup, series=ts)
         info["recording"] = {"path": None if written is None else str(written), "magnify": args.magnify}
         write_atomic(out / "run.json", dumps(info))
     print(f"wrote {out}/timeseries.csv, timeseries.png, run.json ({len(ts.time)} rows, {sc.duration_s} s simulated)"

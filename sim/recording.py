@@ -75,7 +75,8 @@ _DB_Y = -2.0  # y = -2 amplitude_db (image y points down)
 _DEG_Y = -0.5  # y = -0.5 phase_deg
 
 
-def _warn(message: str) -> None:
+def warn(message: str) -> None:
+    """One warning line on stderr about the recording (the run goes on)."""
     print(f"warning: --rrd: {message}", file=sys.stderr)
 
 
@@ -132,7 +133,7 @@ class Recording:
         except Exception as exc:  # a recording must never take the run down with it
             if self.strict:
                 raise
-            _warn(f"could not log {what} ({type(exc).__name__}: {exc}); the recording lacks it")
+            warn(f"could not log {what} ({type(exc).__name__}: {exc}); the recording lacks it")
 
     def close(self, blueprint=None) -> Path | None:
         """Send the blueprint, flush, and move the file into place; returns the path (None if it failed).
@@ -149,7 +150,7 @@ class Recording:
             self.discard()
             if self.strict:
                 raise
-            _warn(f"could not write {self.path} ({type(exc).__name__}: {exc}); no recording")
+            warn(f"could not write {self.path} ({type(exc).__name__}: {exc}); no recording")
             return None
         except BaseException:
             self.discard()
@@ -465,7 +466,7 @@ def write_recording(path, *, series=None, model: mujoco.MjModel | None = None, m
     except Exception as exc:  # rerun missing or the file cannot be opened
         if strict or (strict is None and os.environ.get(STRICT_ENV) == "1"):
             raise
-        _warn(f"could not start a recording at {path} ({type(exc).__name__}: {exc}); none written")
+        warn(f"could not start a recording at {path} ({type(exc).__name__}: {exc}); none written")
         return None
     try:
         signals = log_signals(rec, series) if series is not None else []
