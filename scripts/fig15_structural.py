@@ -24,6 +24,9 @@ def compute(quick: bool):
     return {order: figures.measure(order, "uncompensated", figures.RESONANCE_AMPLITUDE_DEG, quick) for order in (4, 6)}
 
 
+SEP = "\n      "  # one extremum per line in the note
+
+
 def plot(data):
     amp = data[6].amplitude_deg
     fig, (ax,) = figures.bode_axes(f"Fig. 15: structural dynamics X_L1/X_p, 4th- and 6th-order models, {amp} deg "
@@ -39,9 +42,9 @@ def plot(data):
     lines = []
     for order, m in data.items():
         peaks, bottoms = figures.extrema(m.linearized["structural"], 40.0, 250.0)
-        lines += [f"{order}th maxima: {figures.fmt_points(peaks)}", f"{order}th minima: {figures.fmt_points(bottoms)}"]
-    lines = [ln.replace(", ", "\n      ") for ln in lines]
-    figures.note(ax, "linearized extrema\n" + "\n".join(lines), xy=(1.01, 0.0), ha="left", va="bottom")
+        lines += [f"{order}th maxima: {figures.fmt_points(peaks, SEP)}",
+                  f"{order}th minima: {figures.fmt_points(bottoms, SEP)}"]
+    figures.side_note(ax, "linearized extrema\n" + "\n".join(lines))
     ax.set_xlim(10.0, 300.0)
     ax.set_ylim(-20.0, 20.0)
     figures.legend_outside(ax)

@@ -33,6 +33,9 @@ def compute(quick: bool):
             for order in (4, 6)}
 
 
+SEP = "\n      "  # one maximum per line in the note
+
+
 def plot(data):
     amp = data[6].amplitude_deg
     fig, axes = figures.bode_axes(f"Fig. 16: open loop of the rod position loop (uncompensated, K_o 15 rad/s), "
@@ -46,10 +49,9 @@ def plot(data):
         colour = figures.COLOURS[order]
         figures.draw(axes, m.linearized["open_loop"], colour, f"{order}th order, linearized")
         figures.draw(axes, m.simulated["open_loop"], colour, f"{order}th order, simulated (Eq. 30)", kind="simulated")
-    lines = [f"{order}th: {figures.fmt_points(figures.extrema(m.linearized['open_loop'], 40.0, 250.0)[0])}"
+    lines = [f"{order}th: {figures.fmt_points(figures.extrema(m.linearized['open_loop'], 40.0, 250.0)[0], SEP)}"
              for order, m in data.items()]
-    figures.note(axes[0], "linearized maxima\n" + "\n".join(ln.replace(", ", "\n      ") for ln in lines),
-                 xy=(1.01, 0.0), ha="left", va="bottom")
+    figures.side_note(axes[0], "linearized maxima\n" + "\n".join(lines))
     axes[0].set_xlim(1.0, 300.0)
     figures.legend_outside(axes[0])
     return fig

@@ -62,7 +62,7 @@ def plot(data):
                       + "\n    hump {1:.1f} dB at {0:.0f}, phase {2:.1f} deg at 20".format(*hump(data[name]),
                                                                                     lag_deg(data[name]))
                       for name in PRESETS)
-    figures.note(axes[0], "depth at each notch (rad/s)\n" + text, xy=(1.01, 0.0), ha="left", va="bottom")
+    figures.side_note(axes[0], "depth at each notch (rad/s)\n" + text)
     axes[0].set_xlim(1.0, 1000.0)
     figures.legend_outside(axes[0])
     return fig

@@ -46,8 +46,8 @@ def plot(data):
     for order, m in data.items():
         s = summary(m)
         lines.append(f"{order}th: -3 dB at {s['w_3db']:.1f}, -90 deg at {s['w_90']:.1f} rad/s\n     maxima: "
-                     + figures.fmt_points(s["maxima"]).replace(", ", "\n             "))
-    figures.note(axes[0], "linearized\n" + "\n".join(lines), xy=(1.01, 0.0), ha="left", va="bottom")
+                     + figures.fmt_points(s["maxima"], "\n             "))
+    figures.side_note(axes[0], "linearized\n" + "\n".join(lines))
     axes[0].set_xlim(1.0, 300.0)
     axes[0].set_ylim(-50.0, 5.0)
     figures.legend_outside(axes[0])

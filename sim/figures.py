@@ -111,9 +111,9 @@ def extrema(fr: FrequencyResponse, lo: float = 0.0, hi: float = np.inf) -> tuple
     return [p for p in ext.maxima if lo < p[0] < hi], [p for p in ext.minima if lo < p[0] < hi]
 
 
-def fmt_points(points) -> str:
-    """'68.7 rad/s +3.2 dB, ...' for (omega, dB) pairs."""
-    return ", ".join(f"{w:.1f} rad/s {a:+.1f} dB" for w, a in points) or "none"
+def fmt_points(points, sep: str = ", ") -> str:
+    """'68.7 rad/s +3.2 dB, ...' for (omega, dB) pairs, joined by `sep`."""
+    return sep.join(f"{w:.1f} rad/s {a:+.1f} dB" for w, a in points) or "none"
 
 
 # ---- drawing -------------------------------------------------------------------------------------
@@ -166,6 +166,11 @@ def note(ax, text: str, xy=(0.98, 0.97), ha: str = "right", va: str = "top") -> 
     """A small boxed note at xy (axes fraction; x > 1 puts it right of the panel)."""
     ax.text(*xy, text, transform=ax.transAxes, fontsize=7.5, ha=ha, va=va, multialignment="left",
             bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9})
+
+
+def side_note(ax, text: str) -> None:
+    """A note right of the panel, bottom aligned (below legend_outside's legend)."""
+    note(ax, text, xy=(1.01, 0.0), ha="left", va="bottom")
 
 
 def legend_outside(ax) -> None:
