@@ -29,6 +29,7 @@ from engine_gimbal.sim.frequency.sweep import (
     resolve,
     run_sweep,
 )
+from engine_gimbal.sim.frequency.tables import read_amplitude_schedule
 from engine_gimbal.sim.output.folder import write_run_folder
 from engine_gimbal.sim.output.plots.bode import bode_figure
 from engine_gimbal.sim.output.records import sweep_record
@@ -38,7 +39,8 @@ from engine_gimbal.sim.plant.setup import load_setup
 def add_parser(sub, presets):
     p = sub.add_parser("sweep", help="stepped-sine frequency response (simulated and linearized)",
                        description="Stepped-sine sweep of the co-simulation: every frequency side by side as "
-                                   "lockstep instances; writes frequency_response.csv, bode.png and run.json.")
+                                   "lockstep instances; writes frequency_response.csv (simulated, linearized at the "
+                                   "sweep's amplitude by harmonic balance, and small-signal), bode.png and run.json.")
     add_config(p)
     add_aliases(p)
     add_model(p)
@@ -47,7 +49,16 @@ def add_parser(sub, presets):
     grid.add_argument("--frequencies", default=None,
                       help="comma-separated list, rad/s (default: 2 ... 160 rad/s, 20 points)")
     grid.add_argument("--dense", action="store_true", help="40-250 rad/s at 1 rad/s, for resonance work (default: off)")
-    p.add_argument("--amplitude-deg", type=float, default=0.5, help="command amplitude as gimbal angle, deg (default 0.5)")
+    amp = p.add_mutually_exclusive_group()
+    amp.add_argument("--amplitude-deg", type=float, default=None,
+                     help="command amplitude as gimbal angle, deg (default 0.5)")
+    amp.add_argument("--amplitudes", default=None, metavar="LIST",
+                     help="an amplitude family: comma-separated gimbal-angle amplitudes, deg, each swept over the "
+                          "whole grid in the same run (one curve per amplitude; default: one amplitude)")
+    amp.add_argument("--amplitude-schedule", type=Path, default=None, metavar="FILE",
+                     help="the amplitude per frequency: a CSV with header omega_rad_s,amplitude_deg (rad/s strictly "
+                          "increasing, deg > 0), read linearly in log omega and log amplitude between rows and held "
+                          "beyond them, at the sweep's frequencies (default: one amplitude)")
     p.add_argument("--direct", action="store_true",
                    help="also measure the loop gain by current injection (open_loop_direct) when Eq. 29-32 could "
                         "open the loop (default: only for presets where it cannot: feedforward, gain switching, "
@@ -72,6 +83,23 @@ def _frequencies(args) -> tuple[float, ...]:
         raise InputError(f"--frequencies: expected comma-separated numbers in rad/s, got {args.frequencies!r}") from None
 
 
+def _amplitude(args):
+    """The job's amplitude_deg: one value, a family (tuple) or a schedule (frequency.tables)."""
+    if args.amplitude_schedule is not None:
+        return read_amplitude_schedule(args.amplitude_schedule)
+    if args.amplitudes is not None:
+        try:
+            values = tuple(float(x) for x in args.amplitudes.split(",") if x.strip())
+        except ValueError:
+            raise InputError(f"--amplitudes: expected comma-separated numbers in deg, got {args.amplitudes!r}") from None
+        if not values:
+            raise InputError(f"--amplitudes: expected at least one amplitude in deg, got {args.amplitudes!r}")
+        if len(set(values)) != len(values):
+            raise InputError(f"--amplitudes: expected distinct amplitudes, got {args.amplitudes!r}")
+        return values
+    return 0.5 if args.amplitude_deg is None else args.amplitude_deg
+
+
 def _check_omega_timeline(frequencies) -> None:
     """The recording's Bode scalars sit on an integer timeline in milli-rad/s: frequencies must differ there."""
     keys = {round(1000 * w) for w in frequencies}
@@ -89,7 +117,7 @@ def _left_out(record) -> dict:
 
 def run(args) -> int:
     job = SweepJob(None if args.model is None else str(args.model), None if args.config is None else str(args.config),
-                   args.controller, _frequencies(args), args.amplitude_deg, direct=True if args.direct else None,
+                   args.controller, _frequencies(args), _amplitude(args), direct=True if args.direct else None,
                    sets=settings(args, ALIASES))
     if args.show_config:
         sys.stdout.write(show_config(load_setup(job.model, job.config, job.preset, job.sets)))
@@ -107,7 +135,7 @@ def run(args) -> int:
         trace_omega = default_trace_omega(ctx) if args.rrd_omega is None else args.rrd_omega
     result = run_sweep(ctx, progress=progress_bar("sweep"), trace_omega=trace_omega)
     record = sweep_record(result)
-    title = f"{Path(ctx.setup.plant.source).name}, preset {ctx.setup.preset.name}, {job.amplitude_deg} deg (synthetic)"
+    title = f"{Path(ctx.setup.plant.source).name}, preset {ctx.setup.preset.name}, {record.amplitude_text} (synthetic)"
     request = None
     if rrd is not None:
         tr = result.trace

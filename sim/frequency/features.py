@@ -61,17 +61,21 @@ class ResponseFeatures:
     bandwidth_reference_db: float | None = None  # the gain the drop is measured from
     low_frequency_flat: bool | None = None  # the lowest grid point within FLAT_DB of the known DC gain (None: unknown)
     highest_omega_rad_s: float | None = None  # the grid's top (a feature not inside the grid is below or above it)
+    curve: str = ""  # the command amplitude (FrequencyResponse.curve), '' when unknown
 
 
 @dataclass(frozen=True)
 class Difference:
-    """Largest |simulated - linearized| of one channel over their common frequencies (phase modulo 360)."""
+    """Largest |simulated - linear twin| of one channel over their common frequencies (phase modulo 360):
+    the twin's source (linearized or small_signal) and the curve's command amplitude."""
 
     channel: str
     amplitude_db: float
     amplitude_omega_rad_s: float
     phase_deg: float | None
     phase_omega_rad_s: float | None
+    source: str | None = "linearized"
+    curve: str = ""
 
 
 @dataclass(frozen=True)
@@ -227,7 +231,7 @@ def response_features(fr: FrequencyResponse, dc_gain_db: float | None = None) ->
         fr.channel, fr.source, tuple(extrema), float(w[0]), float(a[0]), bw.omega_rad_s,
         None if phase is None else _first_crossing(w, phase, PHASE_CROSSING_DEG),
         phase is not None and bool(phase[0] <= PHASE_CROSSING_DEG), bw.below_grid, bw.reference_db, bw.flat,
-        float(w[-1]))
+        float(w[-1]), fr.curve)
 
 
 def largest_difference(simulated: FrequencyResponse, linearized: FrequencyResponse) -> Difference | None:
@@ -243,7 +247,9 @@ def largest_difference(simulated: FrequencyResponse, linearized: FrequencyRespon
     da = np.abs(simulated.amplitude_db[both] - linearized.amplitude_db[ks])
     ia = int(np.argmax(da))
     if simulated.phase_deg is None or linearized.phase_deg is None:
-        return Difference(simulated.channel, float(da[ia]), float(w[ia]), None, None)
+        return Difference(simulated.channel, float(da[ia]), float(w[ia]), None, None, linearized.source,
+                          simulated.curve)
     dp = np.abs(wrap_deg(simulated.phase_deg[both] - linearized.phase_deg[ks]))
     ip = int(np.argmax(dp))
-    return Difference(simulated.channel, float(da[ia]), float(w[ia]), float(dp[ip]), float(w[ip]))
+    return Difference(simulated.channel, float(da[ia]), float(w[ia]), float(dp[ip]), float(w[ip]),
+                      linearized.source, simulated.curve)

@@ -10,7 +10,9 @@ import numpy as np
 
 from engine_gimbal.sim.errors import InputError
 
-SOURCES = ("simulated", "linearized")
+# simulated: the co-simulation's stepped sines; linearized: the loop balanced at the sweep's amplitude
+# (linear.balance, describing functions); small_signal: the loop linearized at rest (amplitude -> 0)
+SOURCES = ("simulated", "linearized", "small_signal")
 
 
 def as_float_array(values, name: str) -> np.ndarray:
@@ -40,7 +42,9 @@ class FrequencyResponse:
     """Amplitude (dB) and optional phase (deg) at strictly increasing omega_rad_s (rad/s).
 
     channel and source label a sweep's rows (for example ``structural`` / ``simulated``); a plain
-    measured table has neither.
+    measured table has neither.  amplitude_deg: the sweep's command amplitude (gimbal angle, deg) at each
+    frequency -- one value throughout for a fixed amplitude, varying along a scheduled sweep; None where
+    it is not known.
     """
 
     omega_rad_s: np.ndarray
@@ -48,6 +52,7 @@ class FrequencyResponse:
     phase_deg: np.ndarray | None = None
     channel: str | None = None
     source: str | None = None
+    amplitude_deg: np.ndarray | None = None
 
     def __post_init__(self):
         omega = as_float_array(self.omega_rad_s, "omega_rad_s")
@@ -57,17 +62,39 @@ class FrequencyResponse:
             raise InputError(f"omega_rad_s, amplitude_db and phase_deg must have one length, got {omega.size}, "
                              f"{amp.size} and {'-' if phase is None else phase.size}")
         check_grid(omega)
+        command = None
+        if self.amplitude_deg is not None:
+            command = np.broadcast_to(as_float_array(np.atleast_1d(self.amplitude_deg), "amplitude_deg"),
+                                      omega.shape).copy()
+            if np.any(command <= 0.0):
+                raise InputError(f"amplitude_deg must be > 0, got {command[command <= 0.0][0]:g}")
         object.__setattr__(self, "omega_rad_s", omega)
         object.__setattr__(self, "amplitude_db", amp)
         object.__setattr__(self, "phase_deg", phase)
+        object.__setattr__(self, "amplitude_deg", command)
 
     @classmethod
-    def from_complex(cls, omega_rad_s, response, channel: str | None = None,
-                     source: str | None = None) -> FrequencyResponse:
+    def from_complex(cls, omega_rad_s, response, channel: str | None = None, source: str | None = None,
+                     amplitude_deg=None) -> FrequencyResponse:
         """From complex response values; phase unwrapped along omega (deg)."""
         h = np.asarray(response, dtype=complex)
         return cls(omega_rad_s, 20.0 * np.log10(np.abs(h)), np.unwrap(np.degrees(np.angle(h)), period=360.0),
-                   channel, source)
+                   channel, source, amplitude_deg)
+
+    @property
+    def fixed_amplitude_deg(self) -> float | None:
+        """The command amplitude (deg) when it is one value throughout, else None (scheduled or unknown)."""
+        a = self.amplitude_deg
+        return None if a is None or not np.all(a == a[0]) else float(a[0])
+
+    @property
+    def curve(self) -> str:
+        """The command amplitude as a label: '0.5 deg', 'scheduled 0.05-2 deg', or '' when unknown."""
+        a = self.amplitude_deg
+        if a is None:
+            return ""
+        fixed = self.fixed_amplitude_deg
+        return f"{fixed:g} deg" if fixed is not None else f"scheduled {a.min():g}-{a.max():g} deg"
 
     def complex(self) -> np.ndarray:
         """Complex response 10^(A/20) exp(j phase); needs phase_deg."""
@@ -76,7 +103,8 @@ class FrequencyResponse:
         return 10.0 ** (self.amplitude_db / 20.0) * np.exp(1j * np.radians(self.phase_deg))
 
     def label(self) -> str:
-        """'channel X / source Y' or 'the response' (for messages)."""
+        """'channel X / source Y[ at A deg]' or 'the response' (for messages)."""
         if self.channel is None and self.source is None:
             return "the response"
-        return f"channel {self.channel!r} / source {self.source!r}"
+        at = f" at {self.curve}" if self.curve else ""
+        return f"channel {self.channel!r} / source {self.source!r}{at}"

@@ -12,8 +12,15 @@ and trend terms absorb drift of modes slower than the window, such as the integr
 `paper` preset).  Settling rule: at least `settle_periods` periods and at least the time in which
 every oscillating closed-loop mode of the linearized loop has decayed to 0.5 % (see `settle_time`).
 
+An instance is one frequency at one command amplitude: a family of amplitudes (or an amplitude
+schedule over frequency) runs every (frequency, amplitude) pair as its own instance.  Beside the
+simulated channels, two linear twins: `linearized`, the loop balanced at the instance's amplitude
+(linear.balance: the describing functions of the gain band, limits, valve and friction at the amplitudes
+the loop produces), and `small_signal`, the loop linearized at rest.
+
 The pipeline: `resolve` (job -> SweepContext: setup, linearized plant, settle time, once) ->
-`plan_batches` -> `run_batch` (phasors of each instance) -> `channels` (the responses).
+`plan_batches` -> `run_batch` (phasors of each instance) -> `channels` (the responses) ->
+`linearized`, `small_signal` (the twins).
 """
 
 from __future__ import annotations
@@ -27,7 +34,9 @@ import numpy as np
 from engine_gimbal.control import CommandLimiter, build_controller
 from engine_gimbal.sim.config import Setting
 from engine_gimbal.sim.errors import InputError, wrap_parameter_errors
-from engine_gimbal.sim.linear.linearize import plant_state_space
+from engine_gimbal.sim.frequency.tables import AmplitudeSchedule
+from engine_gimbal.sim.linear.balance import Balance, QuasiLinearLoop, gimbal_sine_fundamental
+from engine_gimbal.sim.linear.linearize import linear_plant
 from engine_gimbal.sim.linear.loop import closed_loop_poles, linear_channels
 from engine_gimbal.sim.linear.statespace import StateSpace, plant_modes
 from engine_gimbal.sim.plant.mjcf import engine_qpos_columns
@@ -48,6 +57,9 @@ BATCH_SPREAD = 2.0  # within a batch the longest instance is at most this many t
 class SweepJob:
     """A picklable description of a sweep: the same job runs in-process or in worker processes.
 
+    amplitude_deg: the command amplitude (gimbal angle, deg): one value, a tuple of values (a family: the
+    whole grid at each, one curve per amplitude), or a tables.AmplitudeSchedule (one curve, the amplitude
+    read off the schedule at each frequency).
     direct: run the current-injection twin of each frequency (open_loop_direct): True, False, or None
     for "when Eq. 29-32 cannot open the loop" (feedforward, gain switching, pressure feedback).
     sets: parameter values above the config (config.Setting: registered name, value, origin)."""
@@ -56,7 +68,7 @@ class SweepJob:
     config: str | None
     preset: str | None
     frequencies_rad_s: tuple[float, ...] = DEFAULT_FREQUENCIES
-    amplitude_deg: float = 0.5
+    amplitude_deg: float | tuple[float, ...] | AmplitudeSchedule = 0.5
     measure_periods: int = 4
     settle_periods: int = 2
     direct: bool | None = None
@@ -69,15 +81,31 @@ class SweepContext:
 
     job: SweepJob
     setup: Setup
-    frequencies: np.ndarray  # rad/s
-    plant: StateSpace  # the linearized plant, current -> X_p, X_L1, P_L
+    frequencies: np.ndarray  # rad/s, the grid
+    plant: StateSpace  # the linearized plant at rest (small signal), current -> X_p, X_L1, P_L
     settle_s: float  # the settling rule's least settling time
     direct: bool  # the current-injection twin runs
     direct_reason: str
+    amplitudes_deg: np.ndarray  # (curves, frequencies): the command amplitude (gimbal angle, deg) of each instance
+    loop: QuasiLinearLoop  # the loop with its describing functions (linear.balance), for the linearized twins
 
     @property
     def control_period(self) -> float:
         return self.setup.config.simulation.control_period
+
+    @property
+    def instance_omega(self) -> np.ndarray:
+        """The frequency (rad/s) of each command-driven instance: the grid once per curve, curve by curve."""
+        return np.tile(self.frequencies, self.amplitudes_deg.shape[0])
+
+    @property
+    def instance_amplitude_deg(self) -> np.ndarray:
+        """The command amplitude (deg) of each command-driven instance (the order of instance_omega)."""
+        return self.amplitudes_deg.ravel()
+
+    @property
+    def scheduled(self) -> bool:
+        return isinstance(self.job.amplitude_deg, AmplitudeSchedule)
 
     def window(self, omega: float) -> tuple[float, float]:
         """(settle, measure) durations in s of the instance at omega (rad/s)."""
@@ -93,16 +121,19 @@ def resolve(job: SweepJob, setup: Setup | None = None) -> SweepContext:
     setup = load_setup(job.model, job.config, job.preset, job.sets) if setup is None else setup
     h = setup.config.simulation.control_period
     freqs = np.array(validate_frequencies(job.frequencies_rad_s, h))
+    amplitudes = _amplitudes(job.amplitude_deg, freqs)
     arm, stroke = setup.plant.arm, setup.plant.half_stroke
     limit = min(stroke, setup.config.command.stroke_limit)
-    amp_rad = np.radians(job.amplitude_deg)
-    if not (job.amplitude_deg > 0 and arm * np.sin(min(amp_rad, np.pi / 2)) <= limit * (1 + 1e-9)):  # 8 deg itself
-        raise InputError(f"sweep amplitude: expected 0 < amplitude with R sin(amplitude) within the "
-                         f"{limit:.4f} m command stroke limit (half-stroke {stroke:.3f} m), got {job.amplitude_deg!r} deg")
+    for amp in np.unique(amplitudes):
+        amp_rad = np.radians(amp)
+        if not (amp > 0 and arm * np.sin(min(amp_rad, np.pi / 2)) <= limit * (1 + 1e-9)):  # 8 deg itself
+            raise InputError(f"sweep amplitude: expected 0 < amplitude with R sin(amplitude) within the "
+                             f"{limit:.4f} m command stroke limit (half-stroke {stroke:.3f} m), got {float(amp)!r} deg")
     if job.measure_periods < 1 or job.settle_periods < 0:
         raise InputError(f"sweep periods: expected at least 1 measured and 0 settling periods, got "
                          f"{job.measure_periods} and {job.settle_periods}")
-    ss = plant_state_space(setup.plant, setup.hydraulics)
+    plant = linear_plant(setup.plant, setup.hydraulics)
+    ss = plant.small_signal
     pure = setup.preset.is_pure_error_feedback
     if job.direct is None:
         direct, why = (not pure, "asked for by default: Eq. 29-32 cannot open this preset's loop (feedforward, gain "
@@ -110,7 +141,24 @@ def resolve(job: SweepJob, setup: Setup | None = None) -> SweepContext:
                        "not run: Eq. 29-32 opens this preset's loop from X_p/X_c")
     else:
         direct, why = job.direct, "asked for" if job.direct else "turned off"
-    return SweepContext(job, setup, freqs, ss, settle_time(ss, setup, h), direct, why)
+    with wrap_parameter_errors(f"control preset {setup.preset.name!r}"):
+        loop = QuasiLinearLoop(setup, plant)
+    return SweepContext(job, setup, freqs, ss, settle_time(ss, setup, h), direct, why, amplitudes, loop)
+
+
+def _amplitudes(amplitude, freqs: np.ndarray) -> np.ndarray:
+    """(curves, frequencies) command amplitudes (deg) of a job's amplitude_deg (see SweepJob)."""
+    if isinstance(amplitude, AmplitudeSchedule):
+        return amplitude.at(freqs)[None, :]
+    values = amplitude if isinstance(amplitude, tuple) else (amplitude,)
+    try:
+        values = tuple(float(a) for a in values)
+    except (TypeError, ValueError):
+        raise InputError(f"sweep amplitude: expected a number of degrees, a tuple of them or an amplitude schedule, "
+                         f"got {amplitude!r}") from None
+    if not values or len(set(values)) != len(values) or not all(np.isfinite(values)):
+        raise InputError(f"sweep amplitudes: expected distinct finite values, got {amplitude!r}")
+    return np.repeat(np.array(values)[:, None], len(freqs), axis=1)
 
 
 def settle_time(ss: StateSpace, setup: Setup, h: float, window_s: float = 0.1, residual: float = 0.005) -> float:
@@ -181,17 +229,17 @@ def run_batch(ctx: SweepContext, idx: np.ndarray, trace_omega: float | None = No
               on_cycle: Callable[[int, int], None] | None = None) -> BatchResult:
     """Run the instances ctx.frequencies[idx] side by side (each with its injection twin if ctx.direct)
     and fit their phasors; keep the whole history of the instance at trace_omega if it is in the batch."""
-    setup, h, job = ctx.setup, ctx.control_period, ctx.job
+    setup, h = ctx.setup, ctx.control_period
     n, copies = len(idx), 2 if ctx.direct else 1
-    freqs = ctx.frequencies[idx]
+    freqs = ctx.instance_omega[idx]
     plant = setup.replicated(copies * n)
     with wrap_parameter_errors(f"control preset {setup.preset.name!r}"):
         controller = build_controller(setup.preset, n_instances=copies * n, dt=h)
     limiter = CommandLimiter(setup.config.command.stroke_limit, setup.config.command.rate_limit, h, copies * n)
     shape = RampedSine(np.tile(freqs, copies))
     driven = np.arange(copies * n) < n  # first n: command sines; next n: current injection
-    amp_rad, arm = np.radians(job.amplitude_deg), setup.plant.arm
-    i_amp = arm * np.sin(amp_rad) * setup.current_per_metre  # the current such a command error would ask for
+    amp_rad, arm = np.tile(np.radians(ctx.instance_amplitude_deg[idx]), copies), setup.plant.arm
+    i_amp = injection_amplitude(arm, amp_rad, setup.current_per_metre)  # the current such a command error would ask for
     sim = CoSimulation(plant, setup.hydraulics, controller, setup.current_per_metre, h,
                        GimbalSine(shape, amp_rad, arm, driven), limiter=limiter,
                        injection=CurrentSine(shape, i_amp, ~driven) if ctx.direct else None,
@@ -220,8 +268,10 @@ def run_batch(ctx: SweepContext, idx: np.ndarray, trace_omega: float | None = No
             phasors["u_before"][j] = sine_fit(tt, ts["current_controller"][sel, n + j], w)
             phasors["u_after"][j] = sine_fit(tt, ts["current_demand"][sel, n + j], w)
     steps = copies * int(np.sum(np.round(durations / setup.plant.model.opt.timestep)))
-    faults = tuple((f"{freqs[f.instance % n]:g} rad/s" + (" (current injection)" if f.instance >= n else ""), f)
-                   for f in sim.faults)
+    family = ctx.amplitudes_deg.shape[0] > 1
+    amps = ctx.instance_amplitude_deg[idx]
+    faults = tuple((f"{freqs[f.instance % n]:g} rad/s" + (f" at {amps[f.instance % n]:g} deg" if family else "")
+                    + (" (current injection)" if f.instance >= n else ""), f) for f in sim.faults)
     for f in sim.faults:
         if f.fatal:  # the frequency's result is lost, whichever of its instances failed
             for v in phasors.values():
@@ -270,20 +320,24 @@ def channels(phasors: dict) -> dict:
 
 @dataclass
 class SweepResult:
-    """Complex responses per channel over omega (rad/s), their linearized twins and run statistics."""
+    """Complex responses per channel over the instances (omega_rad_s and amplitude_deg of each: the grid
+    once per curve), their linear twins and run statistics."""
 
     context: SweepContext
-    omega_rad_s: np.ndarray
+    omega_rad_s: np.ndarray  # rad/s, per instance
     responses: dict  # channel -> complex ndarray
-    linearized: dict  # channel -> complex ndarray, the sampled linear loop (inner e_n band, gates open)
+    linearized: dict  # channel -> complex ndarray, the loop balanced at each instance's amplitude (linear.balance)
     valid: dict  # channel -> bool (open_loop needs pure error feedback)
     simulated_time_s: float  # sum over instances of their simulated time
     instance_steps: int  # physics steps the instances needed (each only its own duration)
     wall_time_s: float
     trace: SweepTrace | None = field(default=None)
     faults: tuple[tuple[str, Fault], ...] = ()  # (instance label, what went wrong)
-    limits: tuple[dict, ...] = ()  # per frequency (grid order): the limits reached while measured (window_limits)
+    limits: tuple[dict, ...] = ()  # per instance: the limits reached while measured (window_limits)
     envelope: Envelope | None = None  # what the limits are
+    small_signal: dict = field(default_factory=dict)  # channel -> complex ndarray, the loop linearized at rest
+    amplitude_deg: np.ndarray | None = None  # per instance, the command amplitude (deg)
+    balance: tuple[Balance, ...] = ()  # per instance, the command-driven balance behind `linearized`
 
     @property
     def ok(self) -> np.ndarray:
@@ -291,11 +345,30 @@ class SweepResult:
         return np.all([np.isfinite(r) for r in self.responses.values()], axis=0)
 
 
-def linearized(ctx: SweepContext, names=CHANNELS) -> dict:
-    """The channels of the linearized sampled loop over the sweep's grid (small signal: inside the e_n band)."""
+def injection_amplitude(arm_m: float, amplitude_rad, current_per_metre: float):
+    """The injection twin's current amplitude (A): what a rod error R sin(theta_a) would ask for."""
+    return arm_m * np.sin(amplitude_rad) * current_per_metre
+
+
+def small_signal(ctx: SweepContext, names=CHANNELS) -> dict:
+    """The channels of the sampled loop linearized at rest over the instances (inside the e_n band,
+    gates open, no friction, the valve at null: amplitude -> 0)."""
     lin = linear_channels(ctx.plant, ctx.setup.preset, ctx.setup.current_per_metre, ctx.control_period,
                           ctx.frequencies, inner_band=True, delay=ctx.setup.config.control_delay)
-    return {k: lin[k] for k in names}
+    curves = ctx.amplitudes_deg.shape[0]
+    return {k: np.tile(lin[k], curves) for k in names}
+
+
+def linearized(ctx: SweepContext, names=CHANNELS) -> tuple[dict, tuple[Balance, ...]]:
+    """The channels of the loop balanced at each instance's amplitude (linear.balance.QuasiLinearLoop):
+    x_p, x_l1, structural and open_loop under its command sine; open_loop_direct under the injection
+    twin's current sine when the twin runs (else at the command's balance).  Returns the channels and
+    the command-driven balances, per instance."""
+    arm, amp_rad = ctx.setup.plant.arm, np.radians(ctx.instance_amplitude_deg)
+    command = np.array([gimbal_sine_fundamental(a, arm) for a in amp_rad])
+    injection = injection_amplitude(arm, amp_rad, ctx.setup.current_per_metre) if ctx.direct else None
+    out, driven, _ = ctx.loop.channels(ctx.instance_omega, command, injection)
+    return {k: out[k] for k in names}, driven
 
 
 def run_sweep(ctx: SweepContext, progress: Callable[[float], None] | None = None,
@@ -305,10 +378,10 @@ def run_sweep(ctx: SweepContext, progress: Callable[[float], None] | None = None
     trace_omega (rad/s, one of the sweep's frequencies) keeps that instance's whole time history as
     result.trace."""
     t0 = time.perf_counter()
-    freqs = ctx.frequencies
-    if trace_omega is not None and not np.isclose(freqs, trace_omega, rtol=1e-9, atol=0.0).any():
+    if trace_omega is not None and not np.isclose(ctx.frequencies, trace_omega, rtol=1e-9, atol=0.0).any():
         raise InputError(f"traced frequency: expected one of the sweep's frequencies "
-                         f"({', '.join(f'{w:g}' for w in freqs)} rad/s), got {trace_omega!r}")
+                         f"({', '.join(f'{w:g}' for w in ctx.frequencies)} rad/s), got {trace_omega!r}")
+    freqs = ctx.instance_omega
     durations = np.array([ctx.duration(w) for w in freqs])
     copies = 2 if ctx.direct else 1
     total, done = float(np.sum(durations)) * copies, 0.0
@@ -330,8 +403,10 @@ def run_sweep(ctx: SweepContext, progress: Callable[[float], None] | None = None
     responses = channels(phasors)
     valid = {ch: True for ch in responses}
     valid["open_loop"] = ctx.setup.preset.is_pure_error_feedback
-    return SweepResult(ctx, freqs, responses, linearized(ctx, tuple(responses)), valid, total, steps,
-                       time.perf_counter() - t0, trace, tuple(faults), tuple(limits), envelope_of(ctx.setup))
+    twins, balance = linearized(ctx, tuple(responses))
+    return SweepResult(ctx, freqs, responses, twins, valid, total, steps, time.perf_counter() - t0, trace,
+                       tuple(faults), tuple(limits), envelope_of(ctx.setup), small_signal(ctx, tuple(responses)),
+                       ctx.instance_amplitude_deg.copy(), balance)
 
 
 def default_trace_omega(ctx: SweepContext) -> float:

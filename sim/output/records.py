@@ -51,26 +51,53 @@ def status_of(setup: Setup, faults=()) -> RunStatus:
 
 
 def sweep_rows(result: SweepResult) -> tuple[FrequencyResponse, ...]:
-    """Every channel of a sweep, simulated and linearized, in the catalogue's channel order, at the
+    """Every channel of a sweep, simulated, linearized (balanced at the amplitude) and small-signal, curve
+    by curve (one per command amplitude, or the scheduled one) in the catalogue's channel order, at the
     frequencies that ran without a fatal fault (none at all if none did)."""
+    ctx = result.context
+    curves, n = ctx.amplitudes_deg.shape
     ok = result.ok
     if not np.any(ok):
         return ()
-    w = result.omega_rad_s[ok]
     rows = []
-    for ch in CHANNELS:
-        if ch in result.responses:
-            rows.append(FrequencyResponse.from_complex(w, result.responses[ch][ok], ch, "simulated"))
-            rows.append(FrequencyResponse.from_complex(w, result.linearized[ch][ok], ch, "linearized"))
+    for c in range(curves):
+        part = slice(c * n, (c + 1) * n)
+        keep = ok[part]
+        if not np.any(keep):
+            continue
+        w, amp = result.omega_rad_s[part][keep], ctx.amplitudes_deg[c][keep]
+        for ch in CHANNELS:
+            if ch in result.responses:
+                for source, values in (("simulated", result.responses), ("linearized", result.linearized),
+                                       ("small_signal", result.small_signal)):
+                    rows.append(FrequencyResponse.from_complex(w, values[ch][part][keep], ch, source, amp))
     return tuple(rows)
 
 
 def sweep_limits(result: SweepResult) -> tuple:
-    """Per frequency: its omega and the limits reached while measured (frequency.sweep.window_limits);
-    None for a frequency whose result was lost."""
+    """Per instance: its omega, command amplitude and the limits reached while measured
+    (frequency.sweep.window_limits); None for an instance whose result was lost."""
     ok = result.ok
-    return tuple({"omega_rad_s": float(w), **lim} if ok[k] and lim is not None else None
-                 for k, (w, lim) in enumerate(zip(result.omega_rad_s, result.limits)))
+    amps = result.context.instance_amplitude_deg
+    return tuple({"omega_rad_s": float(w), "amplitude_deg": float(a), **lim} if ok[k] and lim is not None else None
+                 for k, (w, a, lim) in enumerate(zip(result.omega_rad_s, amps, result.limits)))
+
+
+def sweep_balance(result: SweepResult) -> tuple:
+    """Per instance: its command amplitude and the harmonic balance behind its linearized twin (the
+    amplitudes the loop runs at, their describing functions, whether it converged)."""
+    amps = result.context.instance_amplitude_deg
+    return tuple({"amplitude_deg": float(a), **b.as_dict()} for a, b in zip(amps, result.balance))
+
+
+def balance_warnings(info: SweepInfo) -> list[str]:
+    """One warning if a harmonic balance did not converge (its linearized point is then not trustworthy)."""
+    off = [e for e in info.balance if not e["converged"]]
+    if not off:
+        return []
+    where = ", ".join(f"{e['omega_rad_s']:g} rad/s at {e['amplitude_deg']:g} deg" for e in off)
+    return [f"the harmonic balance did not converge at {where} (relative change left up to "
+            f"{max(e['residual'] for e in off):.2g}): those linearized points are not balanced"]
 
 
 def limit_warnings(info: SweepInfo) -> list[str]:
@@ -80,7 +107,9 @@ def limit_warnings(info: SweepInfo) -> list[str]:
         hit = [e for e in info.limits if e is not None and e[key] > 0.0]
         if hit:
             worst = max(e[key] / e["measure_s"] for e in hit)
-            where = ", ".join(f"{e['omega_rad_s']:g}" for e in hit)
+            family = len(info.amplitudes_deg) > 1
+            where = ", ".join(f"{e['omega_rad_s']:g}" + (f" ({e['amplitude_deg']:g} deg)" if family else "")
+                              for e in hit)
             out.append(f"{what} while measuring at {where} rad/s (up to {100 * worst:.0f} % of the window): those "
                        "points are not small-signal")
     return out
@@ -94,12 +123,17 @@ LIMIT_WORDS = {"valve_current_beyond_rated_s": "valve current beyond its rating"
 def sweep_record(result: SweepResult) -> RunRecord:
     ctx = result.context
     job = ctx.job
-    info = SweepInfo(tuple(float(w) for w in ctx.frequencies), (float(job.amplitude_deg),), job.measure_periods,
+    schedule = job.amplitude_deg if ctx.scheduled else None
+    amplitudes = tuple(float(a) for a in (ctx.amplitudes_deg[0] if ctx.scheduled else ctx.amplitudes_deg[:, 0]))
+    info = SweepInfo(tuple(float(w) for w in ctx.frequencies), amplitudes, job.measure_periods,
                      job.settle_periods, ctx.settle_s, dict(result.valid), ctx.direct, ctx.direct_reason,
                      result.wall_time_s, result.simulated_time_s, result.instance_steps,
-                     {} if result.envelope is None else result.envelope.as_dict(), sweep_limits(result))
+                     {} if result.envelope is None else result.envelope.as_dict(), sweep_limits(result),
+                     None if schedule is None else tuple(zip(schedule.omega_rad_s, schedule.amplitude_deg)),
+                     sweep_balance(result))
     status = status_of(ctx.setup, result.faults)
     status.warnings.extend(limit_warnings(info))
+    status.warnings.extend(balance_warnings(info))
     return RunRecord("sweep", inputs_of(ctx.setup), status, sweep=info, versions=versions(),
                      sizing=basis_of(ctx.setup), responses=sweep_rows(result))
 

@@ -73,10 +73,13 @@ _ORDER = {k: n for n, k in enumerate(SUMMARY_LABELS)}  # the report lists the su
 _SUFFIX_UNITS = (("_m_s", "m/s"), ("_pa", "Pa"), ("_deg", "deg"), ("_pct", "%"), ("_db", "dB"), ("_m", "m"),
                  ("_a", "A"), ("_s", "s"))
 COARSE_GRID_STEP = 0.05  # grid points more than 5 % apart around a peak or dip: its refined values are rough
-LINEARIZED_NOTE = ("The linearized curves are the small-signal loop: the controller inside its e_n band (gain f_K K_p "
-                   "where the preset has one) with the integral gates open, at mid-stroke. They are not linearized at "
-                   "this sweep's amplitude: where the simulated loop leaves the e_n band or meets a limit, the two "
-                   "differ, and margins read off the linearized curves are not those of this run.")
+LINEARIZED_NOTE = ("`linearized` is the loop linearized at this sweep's amplitude: a harmonic balance in which the gain "
+                   "band (Eq. 21), the integral taper (Eq. 25), the coil's current limit, the valve's orifice law, the "
+                   "seal and bearing friction and the command's rate limit take their describing functions at the "
+                   "amplitudes the loop produces at each frequency. `small_signal` is the loop linearized at rest "
+                   "(inside the e_n band, gates open, no friction, the valve at null): where the two part, the "
+                   "loop is not linear at this amplitude, and margins belong to the linearized curve. What remains "
+                   "between simulated and linearized is what a first harmonic leaves out (the waveforms' harmonics).")
 LIMIT_COLUMNS = (("valve_current_beyond_rated_s", "current beyond rated"), ("spool_on_stop_s", "spool on its stops"),
                  ("rod_on_end_stop_s", "rod on its end stop"), ("cavitation_floor_s", "at the cavitation floor"))
 
@@ -116,7 +119,8 @@ class Report:
     run_dir: Path
     model: str
     preset: str
-    amplitude_deg: float  # command amplitude as gimbal angle
+    amplitude_deg: float  # command amplitude as gimbal angle (a sweep's first)
+    amplitude_text: str  # all of them in words ("0.05, 0.5, 2 deg", "scheduled 0.05-2 deg")
     parameters: tuple[tuple[str, object, str], ...]
     data_note: str | None
     synthetic: bool
@@ -190,13 +194,14 @@ def _sweep(record: RunRecord) -> dict:
     sw = record.sweep
     invalid = record.invalid_channels
     kept = record.valid_responses()
-    by_key = {(r.channel, r.source): r for r in kept}
+    by_key = {(r.channel, r.source, r.curve): r for r in kept}
     differences = []
-    for ch in dict.fromkeys(r.channel for r in kept):
-        if (ch, "simulated") in by_key and (ch, "linearized") in by_key:
-            d = largest_difference(by_key[(ch, "simulated")], by_key[(ch, "linearized")])
-            if d is not None:
-                differences.append(d)
+    for ch, curve in dict.fromkeys((r.channel, r.curve) for r in kept):
+        for twin in ("linearized", "small_signal"):
+            if (ch, "simulated", curve) in by_key and (ch, twin, curve) in by_key:
+                d = largest_difference(by_key[(ch, "simulated", curve)], by_key[(ch, twin, curve)])
+                if d is not None:
+                    differences.append(d)
     checks = []
     grid = np.sort(np.asarray(sw.frequencies_rad_s, dtype=float))
     responses = record.responses
@@ -205,16 +210,19 @@ def _sweep(record: RunRecord) -> dict:
     checks.append(Check(f"{SWEEP_CSV} holds the frequencies of {RUN_JSON}", not off,
                         f"{grid.size} frequencies, {len(responses)} responses" if not off else
                         f"{len(off)} of {len(responses)} responses differ, first {off[0].label()}"))
-    d = next((d for d in differences if d.channel == "structural"), None)
-    if d is not None:
-        ok = d.amplitude_db <= STRUCTURAL_TOL_DB and (d.phase_deg is None or d.phase_deg <= STRUCTURAL_TOL_DEG)
+    structural = [d for d in differences if d.channel == "structural" and d.source == "linearized"]
+    if structural:
+        d = max(structural, key=lambda d: (d.amplitude_db, d.phase_deg or 0.0))
+        ok = all(d.amplitude_db <= STRUCTURAL_TOL_DB and (d.phase_deg is None or d.phase_deg <= STRUCTURAL_TOL_DEG)
+                 for d in structural)
         phase = "" if d.phase_deg is None else f", {d.phase_deg:.2f} deg at {d.phase_omega_rad_s:.2f} rad/s"
+        at = f" ({d.curve})" if d.curve and len(structural) > 1 else ""
         checks.append(Check(f"structural X_L1/X_p: simulated within {STRUCTURAL_TOL_DB:g} dB / {STRUCTURAL_TOL_DEG:g} "
                             f"deg of linearized (the structure is linear)", ok,
-                            f"largest {d.amplitude_db:.3f} dB at {d.amplitude_omega_rad_s:.2f} rad/s{phase}"))
+                            f"largest {d.amplitude_db:.3f} dB at {d.amplitude_omega_rad_s:.2f} rad/s{phase}{at}"))
     params = (("kind", "stepped-sine sweep", ""), *_common_parameters(record),
-              ("command amplitude (gimbal angle)", sw.amplitudes_deg[0] if len(sw.amplitudes_deg) == 1 else
-               sw.amplitudes_deg, "deg"),
+              ("command amplitude (gimbal angle)", record.amplitude_text if sw.amplitude_schedule is None else
+               "scheduled: " + ", ".join(f"{a:g} deg at {w:g} rad/s" for w, a in sw.amplitude_schedule), ""),
               ("frequencies", tuple(sw.frequencies_rad_s), "rad/s"),
               ("settle / measure periods", f"{sw.settle_periods} / {sw.measure_periods}", ""),
               ("least settling time (the loop's slowest mode)", sw.settle_s, "s"),
@@ -280,7 +288,8 @@ def build_report(record: RunRecord, run_dir: str | Path) -> Report:
     run_dir = Path(run_dir)
     parts = _sweep(record) if record.kind == "sweep" else _scenario(record)
     return Report(kind=record.kind, run_dir=run_dir.resolve(), model=record.inputs.model.path,
-                  preset=record.inputs.preset, amplitude_deg=record.amplitude_deg, data_note=record.data,
+                  preset=record.inputs.preset, amplitude_deg=record.amplitude_deg,
+                  amplitude_text=record.amplitude_text, data_note=record.data,
                   synthetic=record.synthetic, plots=_plots(run_dir, record.kind),
                   recordings=_recordings(run_dir, record), **parts)
 
@@ -326,6 +335,11 @@ def _label(name: str | None) -> str:
         return str(name)
 
 
+def _source(f: ResponseFeatures) -> str:
+    """The source, with the curve's command amplitude when known ("linearized, 0.5 deg")."""
+    return f"{f.source}, {f.curve}" if f.curve else str(f.source)
+
+
 def _link(path: Path, base: Path) -> str:
     rel = Path(os.path.relpath(path, base)).as_posix()
     return f"<{rel}>" if any(c in rel for c in " ()<>") else rel
@@ -345,7 +359,7 @@ def render_markdown(report: Report, link_base: str | Path | None = None, links: 
     base = Path(link_base).resolve() if link_base is not None else report.run_dir
     model = Path(report.model).name
     if report.kind == "sweep":
-        title = f"# Sweep report: {model}, preset {report.preset}, {report.amplitude_deg:g} deg"
+        title = f"# Sweep report: {model}, preset {report.preset}, {report.amplitude_text}"
     else:
         title = f"# Scenario report: {report.scenario}, {model}, preset {report.preset}, {report.amplitude_deg:g} deg"
     out = [title, "", f"Run folder `{report.run_dir}`."]
@@ -395,7 +409,7 @@ def _sweep_results(report: Report) -> list[str]:
         out += ["### Closed loop", ""]
         out += _table(("channel", "source", "low-frequency gain, dB", "at, rad/s", "-3 dB bandwidth, rad/s",
                        "-3 dB below", "-90 deg crossing, rad/s"),
-                      [(_label(f.channel), f.source, _fixed(f.low_frequency_gain_db), _fixed(f.low_frequency_omega_rad_s),
+                      [(_label(f.channel), _source(f), _fixed(f.low_frequency_gain_db), _fixed(f.low_frequency_omega_rad_s),
                         _off_grid(f.bandwidth_rad_s, f.bandwidth_below_grid, f), _reference(f),
                         _off_grid(f.phase_crossing_rad_s, f.phase_crossing_below_grid, f)) for f in bw])
         out += ["", (f"Bandwidth: the first frequency {BANDWIDTH_DROP_DB:g} dB below the gain at the lowest frequency "
@@ -405,7 +419,7 @@ def _sweep_results(report: Report) -> list[str]:
                 ""]
     out += _limits_section(report)
     out += ["### Amplitude peaks and dips", ""]
-    rows = [(_label(f.channel), f.source, e.kind, _fixed(e.omega_rad_s), _fixed(e.amplitude_db),
+    rows = [(_label(f.channel), _source(f), e.kind, _fixed(e.omega_rad_s), _fixed(e.amplitude_db),
              _fixed(e.refined_omega_rad_s), _fixed(e.refined_amplitude_db), _fixed(e.phase_omega_rad_s, none="-"))
             for f in report.features for e in f.extrema]
     if rows:
@@ -425,11 +439,12 @@ def _sweep_results(report: Report) -> list[str]:
                  f"are more than {100 * COARSE_GRID_STEP:g} % apart, so the refined values there are rough (a resonance "
                  "can sit a few rad/s off); sweep with `--dense` (1 rad/s steps, 40-250 rad/s) for resonance work."), ""]
     if report.differences:
-        out += ["### Simulated against linearized", ""]
-        out += _table(("channel", "largest amplitude difference, dB", "at, rad/s", "largest phase difference, deg",
-                       "at, rad/s"),
-                      [(_label(d.channel), _fixed(d.amplitude_db, 3), _fixed(d.amplitude_omega_rad_s),
-                        _fixed(d.phase_deg, 2, "-"), _fixed(d.phase_omega_rad_s, 2, "-")) for d in report.differences])
+        out += ["### Simulated against its linear twins", ""]
+        out += _table(("channel", "amplitude", "against", "largest amplitude difference, dB", "at, rad/s",
+                       "largest phase difference, deg", "at, rad/s"),
+                      [(_label(d.channel), d.curve or "-", d.source, _fixed(d.amplitude_db, 3),
+                        _fixed(d.amplitude_omega_rad_s), _fixed(d.phase_deg, 2, "-"), _fixed(d.phase_omega_rad_s, 2, "-"))
+                       for d in report.differences])
         out += ["", LINEARIZED_NOTE]
     if report.invalid_channels:
         out += ["", (f"Left out: {', '.join(report.invalid_channels)} (flagged not valid in {RUN_JSON} for this "

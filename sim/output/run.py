@@ -18,14 +18,14 @@ from pathlib import Path
 from typing import Any
 
 from engine_gimbal.sim.errors import InputError
-from engine_gimbal.sim.frequency.response import FrequencyResponse
+from engine_gimbal.sim.frequency.response import SOURCES, FrequencyResponse
 from engine_gimbal.sim.frequency.tables import read_frf_table
 from engine_gimbal.sim.sizing.budget import Capability, EngineFigures, SizingBasis
 from engine_gimbal.sim.timedomain.cosim import TimeSeries
 from engine_gimbal.sim.timedomain.measures import Envelope
 from engine_gimbal.sim.timedomain.tables import read_timeseries
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: amplitude families and schedules, the harmonic balance, the small_signal source
 RUN_JSON, SWEEP_CSV, SCENARIO_CSV = "run.json", "frequency_response.csv", "timeseries.csv"
 KINDS = ("sweep", "scenario")
 SYNTHETIC = "synthetic: produced by the simulator, not measured"
@@ -108,7 +108,8 @@ class RunStatus:
 
 @dataclass(frozen=True)
 class SweepInfo:
-    """The resolved sweep: grid (rad/s), command amplitudes (deg), settling rule and cost."""
+    """The resolved sweep: grid (rad/s), command amplitudes (deg: the family's values, or with a schedule
+    the amplitude at each grid frequency), settling rule and cost."""
 
     frequencies_rad_s: tuple[float, ...]
     amplitudes_deg: tuple[float, ...]
@@ -122,8 +123,11 @@ class SweepInfo:
     simulated_time_s: float
     instance_steps: int
     envelope: dict = field(default_factory=dict)  # timedomain.measures.Envelope: the limits judged against
-    limits: tuple = ()  # per frequency: {"omega_rad_s", the limit times (s), "max_abs_current_a", "measure_s"}
-    # over its measuring window (frequency.sweep.window_limits); None for a frequency that failed
+    limits: tuple = ()  # per instance: {"omega_rad_s", "amplitude_deg", the limit times (s), "max_abs_current_a",
+    # "measure_s"} over its measuring window (frequency.sweep.window_limits); None for an instance that failed
+    amplitude_schedule: tuple | None = None  # (omega_rad_s, amplitude_deg) rows of the schedule, if the sweep had one
+    balance: tuple = ()  # per instance: the harmonic balance of its linearized twin (linear.balance.Balance.as_dict
+    # and "amplitude_deg")
 
     def saturated(self, key: str = "valve_current_beyond_rated_s") -> tuple[float, ...]:
         """The frequencies (rad/s) at which `key` (one of measures.LIMIT_KEYS) was reached while measured."""
@@ -194,6 +198,16 @@ class RunRecord:
         """The command amplitude (deg); the first of a sweep's amplitudes."""
         return self.sweep.amplitudes_deg[0] if self.kind == "sweep" else self.scenario.amplitude_deg
 
+    @property
+    def amplitude_text(self) -> str:
+        """The command amplitude in words: '0.5 deg', '0.05, 0.5, 2 deg' or 'scheduled 0.05-2 deg'."""
+        if self.kind != "sweep":
+            return f"{self.scenario.amplitude_deg:g} deg"
+        a = self.sweep.amplitudes_deg
+        if self.sweep.amplitude_schedule is not None:
+            return f"scheduled {min(a):g}-{max(a):g} deg" if len(set(a)) > 1 else f"{a[0]:g} deg"
+        return ", ".join(f"{x:g}" for x in a) + " deg"
+
     def to_json(self) -> dict:
         """run.json's content (the results stay out: they are the CSV)."""
         out = {"kind": self.kind, "schema_version": self.schema_version, "data": self.data,
@@ -249,7 +263,9 @@ class RunRecord:
                               r.get(body, "wall_time_s", float, "sweep"), r.get(body, "simulated_time_s", float, "sweep"),
                               r.get(body, "instance_steps", int, "sweep"), r.envelope(body, "sweep"),
                               tuple(r.number_table(e, f"sweep.limits[{k}]", nulls=True, optional=True)
-                                                    for k, e in enumerate(r.get(body, "limits", list, "sweep"))))
+                                                    for k, e in enumerate(r.get(body, "limits", list, "sweep"))),
+                              r.schedule(body), tuple(r.number_table(e, f"sweep.balance[{k}]", nulls=True)
+                                                      for k, e in enumerate(r.get(body, "balance", list, "sweep"))))
         else:
             scenario = ScenarioInfo(r.get(body, "name", str, "scenario"), r.get(body, "description", str, "scenario"),
                                     r.get(body, "duration_s", float, "scenario"),
@@ -304,12 +320,20 @@ def _read_sweep_csv(path: Path, record: RunRecord) -> list[FrequencyResponse]:
     if responses[0].channel is None:
         raise InputError(f"{path}: expected the sweep format (omega_rad_s,channel,source,amplitude_db,"
                          f"phase_deg), got the plain format without channel and source")
+    if responses[0].amplitude_deg is None:
+        raise InputError(f"{path}: expected the sweep format with its amplitude_deg column, got the earlier format "
+                         f"without it (written by another version of gimbal)")
     present = {(r.channel, r.source) for r in responses}
-    missing = [f"{ch}/{src}" for ch in record.sweep.channels_valid for src in ("simulated", "linearized")
-               if (ch, src) not in present]
+    missing = [f"{ch}/{src}" for ch in record.sweep.channels_valid for src in SOURCES if (ch, src) not in present]
     if missing:
-        raise InputError(f"{path}: expected every channel of {RUN_JSON} simulated and linearized, got none for "
-                         f"{', '.join(missing)} (a truncated or foreign table)")
+        raise InputError(f"{path}: expected every channel of {RUN_JSON} simulated, linearized and small_signal, got "
+                         f"none for {', '.join(missing)} (a truncated or foreign table)")
+    if record.sweep.amplitude_schedule is None:
+        curves = {r.fixed_amplitude_deg for r in responses}
+        if curves != set(record.sweep.amplitudes_deg):
+            raise InputError(f"{path}: expected the amplitudes of {RUN_JSON} "
+                             f"({', '.join(f'{a:g}' for a in record.sweep.amplitudes_deg)} deg), got "
+                             f"{', '.join('scheduled' if a is None else f'{a:g}' for a in curves)}")
     return responses
 
 
@@ -382,6 +406,17 @@ class _Reader:
                 raise InputError(f"{self.where}: expected sizing.{key} to hold {', '.join(names)}, got "
                                  f"{', '.join(sorted(parts[key])) or 'nothing'}")
         return SizingBasis.from_dict(parts)
+
+    def schedule(self, body: dict) -> tuple | None:
+        """sweep.amplitude_schedule: null, or a list of [omega_rad_s, amplitude_deg] pairs of numbers."""
+        rows = self.get(body, "amplitude_schedule", list, "sweep", optional=True)
+        if rows is None:
+            return None
+        if not rows or not all(isinstance(p, list) and len(p) == 2 and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in p) for p in rows):
+            raise InputError(f"{self.where}: expected sweep.amplitude_schedule to be null or a list of "
+                             f"[omega_rad_s, amplitude_deg] pairs, got {json.dumps(rows)[:60]}")
+        return tuple((float(w), float(a)) for w, a in rows)
 
     def numbers(self, obj: dict, key: str, at: str) -> list[float]:
         values = self.get(obj, key, list, at)

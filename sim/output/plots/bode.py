@@ -2,14 +2,17 @@
 
 One column per meaning (sim.signals.CHANNEL_GROUPS): closed loop (X_p/X_c, X_L1/X_c, with -3 dB and
 -90 deg marked), loop gain (the injected loop gain and the Eq. 30 open loop, with 0 dB and -180 deg
-marked) and structure (X_L1/X_p); amplitude above phase.  Simulated: solid with markers; linearized:
-dashed; one colour per channel from the catalogue.  The x axes are log omega labelled at 1-2-5 in plain
+marked) and structure (X_L1/X_p); amplitude above phase.  Simulated: solid with markers; linearized
+(at the sweep's amplitude): dashed; small-signal: dotted; one colour per channel from the catalogue, one
+curve per amplitude of a family (paler for smaller ones).  The x axes are log omega labelled at 1-2-5 in plain
 numbers; each legend sits below its column, outside the data.  Channels the caller left out (not valid
 for the run) are not drawn: the column's legend names them.
 """
 
 from __future__ import annotations
 
+import numpy as np
+from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
@@ -36,17 +39,41 @@ def _channel_style(name: str | None) -> tuple[str, str, str]:
         return "black", str(name), "structure"
 
 
+def _shade(colour: str, rank: int, curves: int) -> tuple:
+    """The channel's colour for the rank-th of `curves` amplitudes (0: the largest, full colour; smaller
+    ones paler)."""
+    rgb = np.array(to_rgb(colour))
+    mix = 0.0 if curves <= 1 else 0.6 * rank / (curves - 1)
+    return tuple((1.0 - mix) * rgb + mix)
+
+
+def _small_signal_once(responses: list[FrequencyResponse]) -> list[FrequencyResponse]:
+    """The responses with each channel's small-signal curve kept once (it does not depend on the amplitude)."""
+    seen, out = set(), []
+    for r in responses:
+        if r.source == "small_signal":
+            if r.channel in seen:
+                continue
+            seen.add(r.channel)
+        out.append(r)
+    return out
+
+
 def draw_bode(ax_amplitude, ax_phase, responses: list[FrequencyResponse]) -> None:
     """Amplitude (dB) and phase (deg) over log omega on the two axes; simulated solid with markers,
-    linearized dashed, one colour per channel (sim.signals)."""
-    for r in responses:
-        colour, label, _ = _channel_style(r.channel)
-        simulated = r.source == "simulated"
+    linearized dashed, small-signal dotted (once per channel), one colour per channel (sim.signals),
+    paler for the smaller amplitudes of a family."""
+    curves = sorted({r.curve for r in responses}, key=_curve_order)
+    for r in _small_signal_once(responses):
+        base, label, _ = _channel_style(r.channel)
+        colour = base if r.source == "small_signal" else _shade(base, curves.index(r.curve), len(curves))
         ms = 3.5 if r.omega_rad_s.size <= DENSE_POINTS else 1.8  # a dense grid: small markers, the dashes show
-        style = dict(color=colour, lw=1.4, marker="o", ms=ms) if simulated else dict(color=colour, lw=1.1, ls="--")
-        ax_amplitude.plot(r.omega_rad_s, r.amplitude_db, label=f"{label} ({r.source})", **style)
+        style = {"simulated": dict(color=colour, lw=1.4, marker="o", ms=ms),
+                 "small_signal": dict(color=colour, lw=0.9, ls=":")}.get(r.source, dict(color=colour, lw=1.1, ls="--"))
+        at = f", {r.curve}" if len(curves) > 1 and r.source != "small_signal" else ""
+        ax_amplitude.plot(r.omega_rad_s, r.amplitude_db, label=f"{label} ({r.source}{at})", **style)
         if r.phase_deg is not None:
-            ax_phase.plot(r.omega_rad_s, r.phase_deg, label=f"{label} ({r.source})", **style)
+            ax_phase.plot(r.omega_rad_s, r.phase_deg, label=f"{label} ({r.source}{at})", **style)
     ax_amplitude.set_ylabel("amplitude, dB")
     ax_phase.set_ylabel("phase, deg")
     for ax in (ax_amplitude, ax_phase):
@@ -54,6 +81,14 @@ def draw_bode(ax_amplitude, ax_phase, responses: list[FrequencyResponse]) -> Non
         ax.grid(True, which="major", alpha=0.35)
         ax.grid(True, which="minor", alpha=0.12)
     ax_phase.set_xlabel("omega, rad/s")
+
+
+def _curve_order(curve: str) -> tuple:
+    """Largest amplitude first: '2 deg' before '0.5 deg'; unknown and scheduled ones last."""
+    try:
+        return (0, -float(curve.split()[0]))
+    except (ValueError, IndexError):
+        return (1, 0.0)
 
 
 def _reference_lines(ax_a, ax_p, group: str) -> None:
@@ -110,6 +145,6 @@ def bode_figure(responses: list[FrequencyResponse], title: str = "", left_out: d
         if handles or note:
             legend_below(ax_p, handles, labels, title=note)
     if title:
-        fig.suptitle(f"{title}\nsimulated: solid with markers; linearized (small-signal, not at this amplitude): "
-                     "dashed", fontsize=10)
+        fig.suptitle(f"{title}\nsimulated: solid with markers; linearized at the sweep's amplitude (harmonic "
+                     "balance): dashed; small-signal (at rest): dotted", fontsize=10)
     return fig

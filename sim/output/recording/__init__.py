@@ -12,9 +12,10 @@ sim.signals gives each signal's path):
     load/x_l1, load/gimbal_angle   R times the measured body's pitch (m), that pitch (rad)
     engine/<body>/<geom>           the MJCF's bodies and visual geoms, true motion
     engine_magnified/...           the same with the compliant mounts' deflection magnified
-    bode/<channel>/amplitude_db/<source>, .../phase_deg/<source>   on the sequence timeline
-                                   `omega_mrad_s` (omega in milli-rad/s), the exact sweep values
-    bode_log/amplitude, bode_log/phase          the same drawn over log10(omega) (a log axis)
+    bode/<amplitude>/<channel>/amplitude_db/<source>, .../phase_deg/<source>   on the sequence timeline
+                                   `omega_mrad_s` (omega in milli-rad/s), the exact sweep values; one
+                                   <amplitude> per command amplitude ("0.5deg", or "scheduled")
+    bode_log/<amplitude>/amplitude, .../phase   the same drawn over log10(omega) (a log axis)
     run                            markdown: the run's report, parameters, how to read it
 
 Time series live on the `sim_time` timeline (s).  Styling is logged once as static and a
@@ -56,12 +57,11 @@ def write_recording(path, *, series=None, model: mujoco.MjModel | None = None, m
             log_scene(rec, model, series.time, series.qpos, "engine")
             if magnify:
                 log_scene(rec, model, series.time, magnified_qpos(model, series.qpos, magnify), "engine_magnified")
-        if bode_rows:
-            log_bode(rec, bode_rows)
+        curves = log_bode(rec, bode_rows)[1] if bode_rows else []
         log_document(rec, markdown)
         bp = None
         with rec.part("blueprint"):
-            bp = blueprint(signals, magnify if scene else None, bool(bode_rows), scene)
+            bp = blueprint(signals, magnify if scene else None, curves, scene)
     except BaseException:
         rec.discard()
         raise

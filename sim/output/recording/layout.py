@@ -34,8 +34,9 @@ def log_document(rec: Recording, markdown: str) -> None:
         rec.stream.log("run", rec.rr.TextDocument(markdown, media_type=rec.rr.MediaType.MARKDOWN), static=True)
 
 
-def blueprint(signals: list[str], magnify: float | None, bode: bool, scene: bool = True):
-    """The layout a reviewer opens on: the engine (magnified and true), the signals, the Bode views, the note."""
+def blueprint(signals: list[str], magnify: float | None, bode: list[str], scene: bool = True):
+    """The layout a reviewer opens on: the engine (magnified and true), the signals, the Bode views (one
+    pair of tabs per command amplitude, `bode` their path parts), the note."""
     import rerun.blueprint as rrb
 
     def series(name, prefixes):
@@ -60,16 +61,20 @@ def blueprint(signals: list[str], magnify: float | None, bode: bool, scene: bool
         views.append(rrb.Spatial3DView(origin="engine", name="engine, true motion"))
         left.append(rrb.Tabs(*views, active_tab=0))
     if bode:
-        left.append(rrb.Tabs(
-            rrb.Vertical(rrb.Spatial2DView(origin="bode_log/amplitude", name="Bode amplitude, dB over log omega"),
-                         rrb.Spatial2DView(origin="bode_log/phase", name="Bode phase, deg over log omega"),
-                         name="Bode (log omega)"),
-            rrb.Vertical(rrb.TimeSeriesView(origin="/", contents=["+ /bode/*/amplitude_db/**"],
-                                            name="amplitude_db over omega (timeline omega_mrad_s)"),
-                         rrb.TimeSeriesView(origin="/", contents=["+ /bode/*/phase_deg/**"],
-                                            name="phase_deg over omega (timeline omega_mrad_s)"),
-                         name="Bode values"),
-            active_tab=0))
+        tabs = []
+        for key in bode:
+            at = "" if len(bode) == 1 else f", {key}"
+            tabs += [rrb.Vertical(rrb.Spatial2DView(origin=f"bode_log/{key}/amplitude",
+                                                    name=f"Bode amplitude{at}, dB over log omega"),
+                                  rrb.Spatial2DView(origin=f"bode_log/{key}/phase",
+                                                    name=f"Bode phase{at}, deg over log omega"),
+                                  name=f"Bode (log omega){at}"),
+                     rrb.Vertical(rrb.TimeSeriesView(origin="/", contents=[f"+ /bode/{key}/*/amplitude_db/**"],
+                                                     name=f"amplitude_db over omega{at} (timeline omega_mrad_s)"),
+                                  rrb.TimeSeriesView(origin="/", contents=[f"+ /bode/{key}/*/phase_deg/**"],
+                                                     name=f"phase_deg over omega{at} (timeline omega_mrad_s)"),
+                                  name=f"Bode values{at}")]
+        left.append(rrb.Tabs(*tabs, active_tab=0))
     left.append(rrb.TextDocumentView(origin="run", name="run"))
     right = [rrb.Grid(*plots, grid_columns=2)] if plots else []
     return rrb.Blueprint(rrb.Horizontal(rrb.Vertical(*left), *right), rrb.TimePanel(timeline=TIMELINE),
