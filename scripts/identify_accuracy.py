@@ -20,7 +20,7 @@ import numpy as np
 
 from engine_gimbal import resources
 from engine_gimbal.sim.frequency.response import FrequencyResponse
-from engine_gimbal.sim.frequency.sweep import DENSE_FREQUENCIES, SweepJob, linearized, resolve, run_sweep
+from engine_gimbal.sim.frequency.sweep import DENSE_FREQUENCIES, SweepJob, resolve, run_sweep, small_signal
 from engine_gimbal.sim.ident.identify import identify
 from engine_gimbal.sim.linear.statespace import plant_modes
 
@@ -30,10 +30,10 @@ SEEDS, QUICK_SEEDS = 20, 1
 
 
 def structural_data(order: int, quick: bool):
-    """(omega rad/s, complex X_L1/X_p, plant modes): the dense sweep, or with quick its linearized twin."""
+    """(omega rad/s, complex X_L1/X_p, plant modes): the dense sweep, or with quick its small-signal twin."""
     ctx = resolve(SweepJob(str(resources.model_path(order)), None, "uncompensated", DENSE_FREQUENCIES, AMPLITUDE_DEG))
     modes = plant_modes(ctx.plant)
-    h = linearized(ctx, ("structural",))["structural"] if quick else run_sweep(ctx).responses["structural"]
+    h = small_signal(ctx, ("structural",))["structural"] if quick else run_sweep(ctx).responses["structural"]
     return np.asarray(ctx.frequencies, dtype=float), h, modes
 
 

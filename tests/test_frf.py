@@ -51,8 +51,8 @@ def test_round_trip_is_exact_and_phases_are_unwrapped(tmp_path):
     w = np.arange(40.0, 300.0, 0.5)
     h = table4_structural(w) * np.exp(-1j * w * 0.02)  # synthetic; a delay makes the phase wrap often
     wrapped = np.degrees(np.angle(h))
-    structural = FrequencyResponse(w, 20 * np.log10(np.abs(h)), wrapped, "structural", "simulated")
-    xp = FrequencyResponse(w[::7], -0.01 * w[::7], -0.3 * w[::7], "x_p", "linearized")
+    structural = FrequencyResponse(w, 20 * np.log10(np.abs(h)), wrapped, "structural", "simulated", 0.5)
+    xp = FrequencyResponse(w[::7], -0.01 * w[::7], -0.3 * w[::7], "x_p", "linearized", 0.5)
     path = tmp_path / "out" / "sweep.csv"
     write_sweep_csv(path, [structural, xp])
     assert os.listdir(path.parent) == ["sweep.csv"]  # atomic: no temporary file left behind
@@ -89,7 +89,7 @@ def test_write_errors(tmp_path):
         write_sweep_csv(tmp_path / "a.csv", [ok, ok])
     with pytest.raises(InputError, match="channel must be a non-empty name without commas.*got 'a,b'"):
         write_sweep_csv(tmp_path / "a.csv", [FrequencyResponse(w, w, w, "a,b", "simulated")])
-    with pytest.raises(InputError, match="source must be one of simulated, linearized, got 'measured'"):
+    with pytest.raises(InputError, match="source must be one of simulated, linearized, small_signal, got 'measured'"):
         sweep_csv_text([FrequencyResponse(w, w, w, "structural", "measured")])
     with pytest.raises(InputError, match="channel must be"):
         sweep_csv_text([FrequencyResponse(w, w, w, None, "simulated")])
@@ -158,7 +158,7 @@ def test_selection_by_channel_and_source(tmp_path):
     ("omega_rad_s,amplitude_db\n", "no data rows after the header"),
     ("# only a comment\n", "is empty; expected a header line"),
     (SWEEP.replace("10,x_p,simulated", "10,x_p,measured"),
-     "line 4, column source: expected one of simulated, linearized, got 'measured'"),
+     "line 4, column source: expected one of simulated, linearized, small_signal, got 'measured'"),
     ("omega_rad_s,amplitude_db,amplitude_db\n1,0,0\n2,0,0\n", "column amplitude_db appears more than once"),
 ])
 def test_read_errors(tmp_path, text, match):

@@ -3,7 +3,7 @@ search, exit codes and bad input.
 
 All response data here is synthetic: the simulator's dense structural sweep (or a model evaluated),
 not measured data.  The checks on sweep data run on two sources: "simulated", the simulator's dense
-sweeps (the acceptance: 20 noisy copies each; slow), and "linearized", the same sweeps' linearized
+sweeps (the acceptance: 20 noisy copies each; slow), and "small_signal", the same sweeps' small-signal
 sampled-loop twins over the same grid (exact, no simulation; the quick tier, on fewer noisy copies).
 """
 
@@ -19,7 +19,7 @@ from engine_gimbal.resources import model_path
 from engine_gimbal.sim.cli.identify import run as run_identify
 from engine_gimbal.sim.errors import InputError
 from engine_gimbal.sim.frequency.response import FrequencyResponse
-from engine_gimbal.sim.frequency.sweep import DEFAULT_FREQUENCIES, SweepJob, linearized, resolve
+from engine_gimbal.sim.frequency.sweep import DEFAULT_FREQUENCIES, SweepJob, resolve, small_signal
 from engine_gimbal.sim.frequency.tables import TABLE2_TOLERANCES, write_sweep_csv
 from engine_gimbal.sim.ident.identify import composite_from_closed_loop, identify
 from engine_gimbal.sim.ident.search import (
@@ -36,17 +36,18 @@ MODEL_6TH = model_path(6)
 MODEL_4TH = model_path(4)
 
 AMP_NOISE_DB, PHASE_NOISE_DEG = 0.3, 2.0
-SOURCES = ["linearized", pytest.param("simulated", marks=pytest.mark.slow)]
+SOURCES = ["small_signal", pytest.param("simulated", marks=pytest.mark.slow)]
 # noisy copies per model: the acceptance's 20 on the simulated sweeps, one on the exact linearized twin
-SEEDS = {"simulated": range(20), "linearized": range(1)}
-AMPLITUDE_ONLY_SEEDS = {"simulated": range(3), "linearized": range(1)}
+SEEDS = {"simulated": range(20), "small_signal": range(1)}
+AMPLITUDE_ONLY_SEEDS = {"simulated": range(3), "small_signal": range(1)}
 
 
 def _linearized_sweep(order: int):
-    """(omega, channel -> complex response) of the dense sweep's linearized twin (the sampled loop,
-    small signal): what the sweep reports beside its simulated channels, without simulating."""
+    """(omega, channel -> complex response) of the dense sweep's small-signal twin (the sampled loop
+    linearized at rest, the plant's modes exactly): what the sweep reports beside its simulated channels,
+    without simulating."""
     ctx = resolve(dense_job(order))
-    return ctx.frequencies, linearized(ctx)
+    return ctx.frequencies, small_signal(ctx)
 
 
 @pytest.fixture(scope="module", params=SOURCES)

@@ -308,8 +308,9 @@ def _closed_loop(order):
 
 def _sweep_folder(tmp_path, name, preset, open_loop_valid, x_p):
     """A run folder as `gimbal sweep` writes it (synthetic record, the given x_p data)."""
-    rows = tuple(FrequencyResponse.from_complex(OMEGA, h, ch, src) for ch, h in (("x_p", x_p), ("open_loop", x_p / (1 - x_p)))
-                 for src in ("simulated", "linearized"))
+    rows = tuple(FrequencyResponse.from_complex(OMEGA, h, ch, src, 0.1) for ch, h in (("x_p", x_p),
+                                                                                     ("open_loop", x_p / (1 - x_p)))
+                 for src in ("simulated", "linearized", "small_signal"))
     info = SweepInfo(tuple(OMEGA), (0.1,), 4, 2, 1.0, {"x_p": True, "open_loop": open_loop_valid}, False, "not asked",
                      1.0, 1.0, 1)
     inputs = Inputs(FileRef("m.xml", "a" * 64), FileRef("c.toml", "b" * 64), preset, {})

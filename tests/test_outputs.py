@@ -107,7 +107,7 @@ def test_coarse_grid_near_an_extremum_is_noted():
     for w, noted in ((w_coarse, True), (w_dense, False)):
         h = 1.0 / (1.0 - (w / 68.0) ** 2 + 0.1j * w / 68.0)
         f = response_features(FrequencyResponse.from_complex(w, h, "structural", "simulated"))
-        report = rp.Report("sweep", Path("."), "m.xml", "paper", 0.5, (), None, True, (), (), features=(f,))
+        report = rp.Report("sweep", Path("."), "m.xml", "paper", 0.5, "0.5 deg", (), None, True, (), (), features=(f,))
         assert ("**Coarse grid**" in "\n".join(rp._sweep_results(report))) is noted
 
 

@@ -159,13 +159,13 @@ def test_sweep_recording_bode_values_equal_the_csv(sweep_run):
     _, rec, rows, _ = sweep_run
     for r in rows:
         for quantity, values in (("amplitude_db", r.amplitude_db), ("phase_deg", r.phase_deg)):
-            entity = f"/bode/{r.channel}/{quantity}/{r.source}"
+            entity = f"/bode/0.1deg/{r.channel}/{quantity}/{r.source}"
             assert entity in rec, entity
             omega_m, v = _scalars(rec[entity], time="omega_mrad_s")
             np.testing.assert_array_equal(omega_m, np.round(1000 * r.omega_rad_s))
             np.testing.assert_array_equal(v, values)  # the CSV holds full precision (repr), the recording float64
-    assert {"/bode_log/amplitude/x_l1/simulated", "/bode_log/phase/x_l1/linearized",
-            "/bode_log/amplitude/grid"} <= set(rec)
+    assert {"/bode_log/0.1deg/amplitude/x_l1/simulated", "/bode_log/0.1deg/phase/x_l1/linearized",
+            "/bode_log/0.1deg/phase/x_l1/small_signal", "/bode_log/0.1deg/amplitude/grid"} <= set(rec)
 
 
 def test_sweep_recording_traces_the_asked_instance(sweep_run):
@@ -196,7 +196,8 @@ def test_sweep_recording_values_equal_the_simulation(sweep_run):
         np.testing.assert_allclose(t, ts.time, rtol=0, atol=1e-9)  # ns timeline
         np.testing.assert_array_equal(v, ts[signal][:, 0])
     for r in sweep_rows(result):
-        np.testing.assert_array_equal(_scalars(rec[f"/bode/{r.channel}/amplitude_db/{r.source}"], "omega_mrad_s")[1],
+        np.testing.assert_array_equal(_scalars(rec[f"/bode/0.1deg/{r.channel}/amplitude_db/{r.source}"],
+                                               "omega_mrad_s")[1],
                                       r.amplitude_db)
 
 

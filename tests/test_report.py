@@ -150,7 +150,7 @@ def test_sweep_report(sweep_dir, tmp_path):
     md = (run / "report.md").read_text()
     assert md.startswith("# Sweep report: engine_gimbal.xml, preset uncompensated, 0.5 deg")
     for section in ("## What was run", "## Results", "### Closed loop", "### Amplitude peaks and dips",
-                    "### Simulated against linearized", "## Checks", "## Plots"):
+                    "### Simulated against its linear twins", "## Checks", "## Plots"):
         assert f"\n{section}\n" in md, section
     assert "**Synthetic data**: made by the simulator" in md
     assert linked_images(md) == ["bode.png"] and (run / "bode.png").is_file()

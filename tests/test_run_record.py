@@ -16,7 +16,7 @@ from engine_gimbal.sim.cli import main
 from engine_gimbal.sim.config import load_config
 from engine_gimbal.sim.errors import InputError
 from engine_gimbal.sim.frequency.response import FrequencyResponse
-from engine_gimbal.sim.linear.linearize import plant_state_space
+from engine_gimbal.sim.linear.linearize import linear_plant
 from engine_gimbal.sim.output.folder import write_run_folder
 from engine_gimbal.sim.output.run import (
     SCHEMA_VERSION,
@@ -42,9 +42,9 @@ def _inputs():
 
 
 def _sweep_record():
-    rows = tuple(FrequencyResponse(W, -0.1 * W + k, -W + 3 * k, ch, src)
-                 for k, (ch, src) in enumerate((("x_p", "simulated"), ("x_p", "linearized"),
-                                                ("open_loop", "simulated"), ("open_loop", "linearized"))))
+    rows = tuple(FrequencyResponse(W, -0.1 * W + k, -W + 3 * k, ch, src, 0.5)
+                 for k, (ch, src) in enumerate((ch, src) for ch in ("x_p", "open_loop")
+                                               for src in ("simulated", "linearized", "small_signal")))
     info = SweepInfo(tuple(W), (0.5,), 4, 2, 1.25, {"x_p": True, "open_loop": False}, True, "asked for", 3.5, 16.7,
                      166748)
     status = RunStatus(["a warning"], [Failure("67 rad/s", 0.123, "MuJoCo: simulation unstable")])
@@ -91,7 +91,7 @@ def test_a_bad_field_is_one_line_naming_the_key(tmp_path):
         RunRecord.from_folder(tmp_path / "run")
     obj["schema_version"] = 99
     path.write_text(json.dumps(obj))
-    with pytest.raises(InputError, match="expected schema_version 1, got 99"):
+    with pytest.raises(InputError, match=f"expected schema_version {SCHEMA_VERSION}, got 99"):
         RunRecord.from_folder(tmp_path / "run")
 
 
@@ -102,9 +102,9 @@ def test_status_is_failed_when_a_failure_is_listed():
 
 
 def test_a_sweep_resolves_once(tmp_path, monkeypatch):
-    """One `gimbal sweep --rrd` calls load_config, load_setup and plant_state_space once each (counted
+    """One `gimbal sweep --rrd` calls load_config, load_setup and linear_plant once each (counted
     through the interpreter's profile hook, so every reference to them counts, however imported)."""
-    watched = {f.__code__: f.__name__ for f in (load_config, load_setup, plant_state_space)}
+    watched = {f.__code__: f.__name__ for f in (load_config, load_setup, linear_plant)}
     counts = dict.fromkeys(watched.values(), 0)
 
     def profile(frame, event, arg):
@@ -118,6 +118,6 @@ def test_a_sweep_resolves_once(tmp_path, monkeypatch):
     finally:
         sys.setprofile(None)
     assert code == 0
-    assert counts == {"load_config": 1, "load_setup": 1, "plant_state_space": 1}
+    assert counts == {"load_config": 1, "load_setup": 1, "linear_plant": 1}
     record = RunRecord.from_folder(tmp_path / "run")
     assert record.recording.state == "written" and record.recording.omega_rad_s == 70.0

@@ -359,7 +359,12 @@ def small_signal(ctx: SweepContext, names=CHANNELS) -> dict:
     return {k: np.tile(lin[k], curves) for k in names}
 
 
-def linearized(ctx: SweepContext, names=CHANNELS) -> tuple[dict, tuple[Balance, ...]]:
+def linearized(ctx: SweepContext, names=CHANNELS) -> dict:
+    """The channels of the loop balanced at each instance's amplitude (see `balanced`)."""
+    return {k: v for k, v in balanced(ctx)[0].items() if k in names}
+
+
+def balanced(ctx: SweepContext) -> tuple[dict, tuple[Balance, ...]]:
     """The channels of the loop balanced at each instance's amplitude (linear.balance.QuasiLinearLoop):
     x_p, x_l1, structural and open_loop under its command sine; open_loop_direct under the injection
     twin's current sine when the twin runs (else at the command's balance).  Returns the channels and
@@ -368,7 +373,7 @@ def linearized(ctx: SweepContext, names=CHANNELS) -> tuple[dict, tuple[Balance, 
     command = np.array([gimbal_sine_fundamental(a, arm) for a in amp_rad])
     injection = injection_amplitude(arm, amp_rad, ctx.setup.current_per_metre) if ctx.direct else None
     out, driven, _ = ctx.loop.channels(ctx.instance_omega, command, injection)
-    return {k: out[k] for k in names}, driven
+    return out, driven
 
 
 def run_sweep(ctx: SweepContext, progress: Callable[[float], None] | None = None,
@@ -403,7 +408,8 @@ def run_sweep(ctx: SweepContext, progress: Callable[[float], None] | None = None
     responses = channels(phasors)
     valid = {ch: True for ch in responses}
     valid["open_loop"] = ctx.setup.preset.is_pure_error_feedback
-    twins, balance = linearized(ctx, tuple(responses))
+    twins, balance = balanced(ctx)
+    twins = {k: twins[k] for k in responses}
     return SweepResult(ctx, freqs, responses, twins, valid, total, steps, time.perf_counter() - t0, trace,
                        tuple(faults), tuple(limits), envelope_of(ctx.setup), small_signal(ctx, tuple(responses)),
                        ctx.instance_amplitude_deg.copy(), balance)

@@ -204,7 +204,8 @@ def _table_format(path: Path, header: list[str]) -> str:
     if hs in (set(PLAIN_COLUMNS), set(PLAIN_COLUMNS) | {"phase_deg"}):
         return "plain"
     if hs & {"channel", "source"}:
-        raise _columns_error(path, sweep_expected, header, SWEEP_COLUMNS)
+        columns = SWEEP_COLUMNS if "amplitude_deg" in hs else LEGACY_SWEEP_COLUMNS
+        raise _columns_error(path, ",".join(columns), header, columns)
     if hs & {"omega_rad_s", "amplitude_db", "phase_deg"}:
         raise _columns_error(path, plain_expected, header, PLAIN_COLUMNS, ("phase_deg",))
     raise InputError(f"{path}: header {','.join(header)} matches neither the sweep format ({sweep_expected}) "

@@ -335,9 +335,9 @@ def _label(name: str | None) -> str:
         return str(name)
 
 
-def _source(f: ResponseFeatures) -> str:
-    """The source, with the curve's command amplitude when known ("linearized, 0.5 deg")."""
-    return f"{f.source}, {f.curve}" if f.curve else str(f.source)
+def _source(f: ResponseFeatures, several: bool) -> str:
+    """The source, with the curve's command amplitude when the run has several ("linearized, 0.5 deg")."""
+    return f"{f.source}, {f.curve}" if f.curve and several else str(f.source)
 
 
 def _link(path: Path, base: Path) -> str:
@@ -404,12 +404,14 @@ def _reference(f: ResponseFeatures) -> str:
 
 def _sweep_results(report: Report) -> list[str]:
     out = []
+    several = len({f.curve for f in report.features}) > 1
     bw = [f for f in report.features if f.channel in BANDWIDTH_CHANNELS]
     if bw:
         out += ["### Closed loop", ""]
         out += _table(("channel", "source", "low-frequency gain, dB", "at, rad/s", "-3 dB bandwidth, rad/s",
                        "-3 dB below", "-90 deg crossing, rad/s"),
-                      [(_label(f.channel), _source(f), _fixed(f.low_frequency_gain_db), _fixed(f.low_frequency_omega_rad_s),
+                      [(_label(f.channel), _source(f, several), _fixed(f.low_frequency_gain_db),
+                        _fixed(f.low_frequency_omega_rad_s),
                         _off_grid(f.bandwidth_rad_s, f.bandwidth_below_grid, f), _reference(f),
                         _off_grid(f.phase_crossing_rad_s, f.phase_crossing_below_grid, f)) for f in bw])
         out += ["", (f"Bandwidth: the first frequency {BANDWIDTH_DROP_DB:g} dB below the gain at the lowest frequency "
@@ -419,7 +421,7 @@ def _sweep_results(report: Report) -> list[str]:
                 ""]
     out += _limits_section(report)
     out += ["### Amplitude peaks and dips", ""]
-    rows = [(_label(f.channel), _source(f), e.kind, _fixed(e.omega_rad_s), _fixed(e.amplitude_db),
+    rows = [(_label(f.channel), _source(f, several), e.kind, _fixed(e.omega_rad_s), _fixed(e.amplitude_db),
              _fixed(e.refined_omega_rad_s), _fixed(e.refined_amplitude_db), _fixed(e.phase_omega_rad_s, none="-"))
             for f in report.features for e in f.extrema]
     if rows:
