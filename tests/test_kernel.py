@@ -18,6 +18,7 @@ from sims import H, proportional
 from engine_gimbal.control import InverseModelParams, select_preset
 from engine_gimbal.sim.config import Setting
 from engine_gimbal.sim.frequency.sweep import SweepJob, resolve, run_sweep, sweep_instances
+from engine_gimbal.sim.paper import TABLE4
 from engine_gimbal.sim.plant.setup import load_setup
 from engine_gimbal.sim.timedomain.batch import instance_of, run_instances
 from engine_gimbal.sim.timedomain.scenarios import SCENARIOS, Scenario, run_scenario, supply_profile
@@ -87,8 +88,7 @@ def test_a_short_sweep_of_every_preset_is_bit_identical(preset):
 def _inverse_model_preset(setup):
     """paper with Eq. 26's inverse-model feedforward (several sections) and the notch on the error."""
     spec = select_preset(setup.config.control, "paper")
-    ff = InverseModelParams(20.0, 180.0, ((67.0, 0.055), (85.0, 0.15), (145.0, 0.1)), ((70.0, 0.05), (100.0, 0.14)),
-                            1500.0)
+    ff = InverseModelParams(20.0, 180.0, TABLE4.composite_poles, TABLE4.structural_poles[:2], 1500.0)
     return dataclasses.replace(spec, name="inverse", feedforward=ff, notch_placement="error")
 
 

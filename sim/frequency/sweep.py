@@ -14,8 +14,15 @@ and trend terms absorb drift of modes slower than the window, such as the integr
 `paper` preset).  Settling rule: at least `settle_periods` periods and at least the time in which
 every oscillating closed-loop mode of the linearized loop has decayed to 0.5 % (see `settle_time`).
 
+An instance is one frequency at one command amplitude: a family of amplitudes (or an amplitude
+schedule over frequency) runs every (frequency, amplitude) pair as its own instance.  Beside the
+simulated channels, two linear twins: `linearized`, the loop balanced at the instance's amplitude
+(linear.balance: the describing functions of the gain band, limits, valve and friction at the amplitudes
+the loop produces), and `small_signal`, the loop linearized at rest.
+
 The pipeline: `resolve` (job -> SweepContext: setup, linearized plant, settle time, once) ->
-`sweep_instances` -> run_instances -> `phasors` of each frequency -> `channels` (the responses).
+`sweep_instances` -> run_instances -> `phasors` of each instance -> `channels` (the responses) ->
+`linearized`, `small_signal` (the twins).
 """
 
 from __future__ import annotations
@@ -28,9 +35,11 @@ from typing import Callable
 import numpy as np
 
 from engine_gimbal.sim.config import Setting
-from engine_gimbal.sim.errors import InputError
+from engine_gimbal.sim.errors import InputError, wrap_parameter_errors
 from engine_gimbal.sim.executor import Executor
-from engine_gimbal.sim.linear.linearize import plant_state_space
+from engine_gimbal.sim.frequency.tables import AmplitudeSchedule
+from engine_gimbal.sim.linear.balance import Balance, QuasiLinearLoop, gimbal_sine_fundamental
+from engine_gimbal.sim.linear.linearize import linear_plant
 from engine_gimbal.sim.linear.loop import closed_loop_poles, linear_channels
 from engine_gimbal.sim.linear.statespace import StateSpace, plant_modes
 from engine_gimbal.sim.plant.setup import Setup, load_setup
@@ -52,6 +61,9 @@ CHANNELS = ("x_p", "x_l1", "structural", "open_loop", "open_loop_direct")
 class SweepJob:
     """A picklable description of a sweep: the same job runs in-process or in worker processes.
 
+    amplitude_deg: the command amplitude (gimbal angle, deg): one value, a tuple of values (a family: the
+    whole grid at each, one curve per amplitude), or a tables.AmplitudeSchedule (one curve, the amplitude
+    read off the schedule at each frequency).
     direct: run the current-injection twin of each frequency (open_loop_direct): True, False, or None
     for "when Eq. 29-32 cannot open the loop" (feedforward, gain switching, pressure feedback).
     sets: parameter values above the config (config.Setting: registered name, value, origin)."""
@@ -60,7 +72,7 @@ class SweepJob:
     config: str | None
     preset: str | None
     frequencies_rad_s: tuple[float, ...] = DEFAULT_FREQUENCIES
-    amplitude_deg: float = 0.5
+    amplitude_deg: float | tuple[float, ...] | AmplitudeSchedule = 0.5
     measure_periods: int = 4
     settle_periods: int = 2
     direct: bool | None = None
@@ -73,15 +85,32 @@ class SweepContext:
 
     job: SweepJob
     setup: Setup
-    frequencies: np.ndarray  # rad/s
-    plant: StateSpace  # the linearized plant, current -> X_p, X_L1, P_L
+    frequencies: np.ndarray  # rad/s, the grid
+    plant: StateSpace  # the linearized plant at rest (small signal), current -> X_p, X_L1, P_L
     settle_s: float  # the settling rule's least settling time
     direct: bool  # the current-injection twin runs
     direct_reason: str
+    amplitudes_deg: np.ndarray  # (curves, frequencies): the command amplitude (gimbal angle, deg) of each instance
+    loop: QuasiLinearLoop  # the loop with its describing functions (linear.balance), for the linearized twins
+
 
     @property
     def control_period(self) -> float:
         return self.setup.config.simulation.control_period
+
+    @property
+    def instance_omega(self) -> np.ndarray:
+        """The frequency (rad/s) of each command-driven instance: the grid once per curve, curve by curve."""
+        return np.tile(self.frequencies, self.amplitudes_deg.shape[0])
+
+    @property
+    def instance_amplitude_deg(self) -> np.ndarray:
+        """The command amplitude (deg) of each command-driven instance (the order of instance_omega)."""
+        return self.amplitudes_deg.ravel()
+
+    @property
+    def scheduled(self) -> bool:
+        return isinstance(self.job.amplitude_deg, AmplitudeSchedule)
 
     def window(self, omega: float) -> tuple[float, float]:
         """(settle, measure) durations in s of the instance at omega (rad/s)."""
@@ -109,16 +138,19 @@ def resolve(job: SweepJob, setup: Setup | None = None) -> SweepContext:
     setup = load_setup(job.model, job.config, job.preset, job.sets) if setup is None else setup
     h = setup.config.simulation.control_period
     freqs = np.array(validate_frequencies(job.frequencies_rad_s, h))
+    amplitudes = _amplitudes(job.amplitude_deg, freqs)
     arm, stroke = setup.plant.arm, setup.plant.half_stroke
     limit = min(stroke, setup.config.command.stroke_limit)
-    amp_rad = np.radians(job.amplitude_deg)
-    if not (job.amplitude_deg > 0 and arm * np.sin(min(amp_rad, np.pi / 2)) <= limit * (1 + 1e-9)):  # 8 deg itself
-        raise InputError(f"sweep amplitude: expected 0 < amplitude with R sin(amplitude) within the "
-                         f"{limit:.4f} m command stroke limit (half-stroke {stroke:.3f} m), got {job.amplitude_deg!r} deg")
+    for amp in np.unique(amplitudes):
+        amp_rad = np.radians(amp)
+        if not (amp > 0 and arm * np.sin(min(amp_rad, np.pi / 2)) <= limit * (1 + 1e-9)):  # 8 deg itself
+            raise InputError(f"sweep amplitude: expected 0 < amplitude with R sin(amplitude) within the "
+                             f"{limit:.4f} m command stroke limit (half-stroke {stroke:.3f} m), got {float(amp)!r} deg")
     if job.measure_periods < 1 or job.settle_periods < 0:
         raise InputError(f"sweep periods: expected at least 1 measured and 0 settling periods, got "
                          f"{job.measure_periods} and {job.settle_periods}")
-    ss = plant_state_space(setup.plant, setup.hydraulics)
+    plant = linear_plant(setup.plant, setup.hydraulics)
+    ss = plant.small_signal
     pure = setup.preset.is_pure_error_feedback
     if job.direct is None:
         direct, why = (not pure, "asked for by default: Eq. 29-32 cannot open this preset's loop (feedforward, gain "
@@ -126,7 +158,24 @@ def resolve(job: SweepJob, setup: Setup | None = None) -> SweepContext:
                        "not run: Eq. 29-32 opens this preset's loop from X_p/X_c")
     else:
         direct, why = job.direct, "asked for" if job.direct else "turned off"
-    return SweepContext(job, setup, freqs, ss, settle_time(ss, setup, h), direct, why)
+    with wrap_parameter_errors(f"control preset {setup.preset.name!r}"):
+        loop = QuasiLinearLoop(setup, plant)
+    return SweepContext(job, setup, freqs, ss, settle_time(ss, setup, h), direct, why, amplitudes, loop)
+
+
+def _amplitudes(amplitude, freqs: np.ndarray) -> np.ndarray:
+    """(curves, frequencies) command amplitudes (deg) of a job's amplitude_deg (see SweepJob)."""
+    if isinstance(amplitude, AmplitudeSchedule):
+        return amplitude.at(freqs)[None, :]
+    values = amplitude if isinstance(amplitude, tuple) else (amplitude,)
+    try:
+        values = tuple(float(a) for a in values)
+    except (TypeError, ValueError):
+        raise InputError(f"sweep amplitude: expected a number of degrees, a tuple of them or an amplitude schedule, "
+                         f"got {amplitude!r}") from None
+    if not values or len(set(values)) != len(values) or not all(np.isfinite(values)):
+        raise InputError(f"sweep amplitudes: expected distinct finite values, got {amplitude!r}")
+    return np.repeat(np.array(values)[:, None], len(freqs), axis=1)
 
 
 def settle_time(ss: StateSpace, setup: Setup, h: float, window_s: float = 0.1, residual: float = 0.005) -> float:
@@ -154,19 +203,26 @@ class SweepTrace:
 
 
 def sweep_instances(ctx: SweepContext, trace_omega: float | None = None) -> list[Instance]:
-    """The sweep's instances: the command-driven one of each frequency (grid order), then, if ctx.direct,
-    each frequency's current-injection twin (command off, a current sine at the plant input whose size
-    is what such a command's error would ask for).  The one at trace_omega keeps its joint state."""
-    setup, job = ctx.setup, ctx.job
-    amp_rad, arm = np.radians(job.amplitude_deg), setup.plant.arm
-    i_amp = arm * np.sin(amp_rad) * setup.current_per_metre
-    out = []
-    for w in ctx.frequencies:
-        traced = trace_omega is not None and bool(np.isclose(w, trace_omega, rtol=1e-9, atol=0.0))
-        out.append(instance_of(setup, ctx.cycles(float(w)), command=gimbal_sine(w, amp_rad, arm), record_qpos=traced))
+    """The sweep's instances: the command-driven one of each (frequency, amplitude) in the order of
+    ctx.instance_omega, then, if ctx.direct, each one's current-injection twin (command off, a current sine
+    at the plant input whose size is what such a command's error would ask for).  The first at trace_omega
+    keeps its joint state."""
+    setup, arm = ctx.setup, ctx.setup.plant.arm
+    omegas, amps = ctx.instance_omega, np.radians(ctx.instance_amplitude_deg)
+    hits = [] if trace_omega is None else np.flatnonzero(np.isclose(omegas, trace_omega, rtol=1e-9, atol=0.0))
+    traced = int(hits[0]) if len(hits) else None
+    out = [instance_of(setup, ctx.cycles(float(w)), command=gimbal_sine(w, a, arm), record_qpos=j == traced)
+           for j, (w, a) in enumerate(zip(omegas, amps))]
     if ctx.direct:
-        out += [instance_of(setup, ctx.cycles(float(w)), injection=current_sine(w, i_amp)) for w in ctx.frequencies]
+        i_amp = injection_amplitude(arm, amps, setup.current_per_metre)
+        out += [instance_of(setup, ctx.cycles(float(w)), injection=current_sine(w, i))
+                for w, i in zip(omegas, i_amp)]
     return out
+
+
+def injection_amplitude(arm_m: float, amplitude_rad, current_per_metre: float):
+    """The injection twin's current amplitude (A): what a rod error R sin(theta_a) would ask for."""
+    return arm_m * np.sin(amplitude_rad) * current_per_metre
 
 
 def fit_window(ctx: SweepContext, ts: TimeSeries, omega: float) -> np.ndarray:
@@ -176,12 +232,13 @@ def fit_window(ctx: SweepContext, ts: TimeSeries, omega: float) -> np.ndarray:
 
 
 def phasors(ctx: SweepContext, runs: list[InstanceRun]) -> dict:
-    """Per frequency the fitted phasors: "x_c", "x_p", "x_l1" (command-driven) and "u_before", "u_after"
-    (the controller's current and the coil demand of the injection twin); NaN where an instance failed."""
-    n = len(ctx.frequencies)
+    """Per command-driven instance (ctx.instance_omega) the fitted phasors: "x_c", "x_p", "x_l1" and
+    "u_before", "u_after" (the controller's current and the coil demand of its injection twin); NaN where an
+    instance failed."""
+    n = len(ctx.instance_omega)
     names = ("x_c", "x_p", "x_l1") + (("u_before", "u_after") if ctx.direct else ())
     out = {k: np.zeros(n, complex) for k in names}
-    for j, w in enumerate(ctx.frequencies):
+    for j, w in enumerate(ctx.instance_omega):
         ts = runs[j].series
         sel = fit_window(ctx, ts, float(w))
         for name in ("x_c", "x_p", "x_l1"):
@@ -237,20 +294,24 @@ def channels(phasors: dict) -> dict:
 
 @dataclass
 class SweepResult:
-    """Complex responses per channel over omega (rad/s), their linearized twins and run statistics."""
+    """Complex responses per channel over the instances (omega_rad_s and amplitude_deg of each: the grid
+    once per curve), their linear twins and run statistics."""
 
     context: SweepContext
-    omega_rad_s: np.ndarray
+    omega_rad_s: np.ndarray  # rad/s, per instance
     responses: dict  # channel -> complex ndarray
-    linearized: dict  # channel -> complex ndarray, the sampled linear loop (inner e_n band, gates open)
+    linearized: dict  # channel -> complex ndarray, the loop balanced at each instance's amplitude (linear.balance)
     valid: dict  # channel -> bool (open_loop needs pure error feedback)
     simulated_time_s: float  # sum over instances of their simulated time
     instance_steps: int  # physics steps the instances ran (each only its own cycles)
     wall_time_s: float
     trace: SweepTrace | None = field(default=None)
     faults: tuple[tuple[str, Fault], ...] = ()  # (instance label, what went wrong)
-    limits: tuple[dict, ...] = ()  # per frequency (grid order): the limits reached while measured (window_limits)
+    limits: tuple[dict, ...] = ()  # per instance: the limits reached while measured (window_limits)
     envelope: Envelope | None = None  # what the limits are
+    small_signal: dict = field(default_factory=dict)  # channel -> complex ndarray, the loop linearized at rest
+    amplitude_deg: np.ndarray | None = None  # per instance, the command amplitude (deg)
+    balance: tuple[Balance, ...] = ()  # per instance, the command-driven balance behind `linearized`
     engine: str = DEFAULT_ENGINE  # the co-simulation that ran it (timedomain.batch.ENGINES)
 
     @property
@@ -259,11 +320,30 @@ class SweepResult:
         return np.all([np.isfinite(r) for r in self.responses.values()], axis=0)
 
 
-def linearized(ctx: SweepContext, names=CHANNELS) -> dict:
-    """The channels of the linearized sampled loop over the sweep's grid (small signal: inside the e_n band)."""
+def small_signal(ctx: SweepContext, names=CHANNELS) -> dict:
+    """The channels of the sampled loop linearized at rest over the instances (inside the e_n band,
+    gates open, no friction, the valve at null: amplitude -> 0)."""
     lin = linear_channels(ctx.plant, ctx.setup.preset, ctx.setup.current_per_metre, ctx.control_period,
                           ctx.frequencies, inner_band=True, delay=ctx.setup.config.control_delay)
-    return {k: lin[k] for k in names}
+    curves = ctx.amplitudes_deg.shape[0]
+    return {k: np.tile(lin[k], curves) for k in names}
+
+
+def linearized(ctx: SweepContext, names=CHANNELS) -> dict:
+    """The channels of the loop balanced at each instance's amplitude (see `balanced`)."""
+    return {k: v for k, v in balanced(ctx)[0].items() if k in names}
+
+
+def balanced(ctx: SweepContext) -> tuple[dict, tuple[Balance, ...]]:
+    """The channels of the loop balanced at each instance's amplitude (linear.balance.QuasiLinearLoop):
+    x_p, x_l1, structural and open_loop under its command sine; open_loop_direct under the injection
+    twin's current sine when the twin runs (else at the command's balance).  Returns the channels and
+    the command-driven balances, per instance."""
+    arm, amp_rad = ctx.setup.plant.arm, np.radians(ctx.instance_amplitude_deg)
+    command = np.array([gimbal_sine_fundamental(a, arm) for a in amp_rad])
+    injection = injection_amplitude(arm, amp_rad, ctx.setup.current_per_metre) if ctx.direct else None
+    out, driven, _ = ctx.loop.channels(ctx.instance_omega, command, injection)
+    return out, driven
 
 
 def run_sweep(ctx: SweepContext, progress: Callable[[float], None] | None = None, trace_omega: float | None = None,
@@ -274,10 +354,10 @@ def run_sweep(ctx: SweepContext, progress: Callable[[float], None] | None = None
     result.trace.  engine: "compiled" or "reference" (timedomain.batch); executor (or a local one with
     `workers`, default the machine's cores): where the instances run -- the results are the same."""
     t0 = time.perf_counter()
-    freqs = ctx.frequencies
-    if trace_omega is not None and not np.isclose(freqs, trace_omega, rtol=1e-9, atol=0.0).any():
+    if trace_omega is not None and not np.isclose(ctx.frequencies, trace_omega, rtol=1e-9, atol=0.0).any():
         raise InputError(f"traced frequency: expected one of the sweep's frequencies "
-                         f"({', '.join(f'{w:g}' for w in freqs)} rad/s), got {trace_omega!r}")
+                         f"({', '.join(f'{w:g}' for w in ctx.frequencies)} rad/s), got {trace_omega!r}")
+    freqs, amps = ctx.instance_omega, ctx.instance_amplitude_deg
     instances = sweep_instances(ctx, trace_omega)
     runs = run_instances(instances, ctx.control_period, engine, executor, progress, workers)
     if progress is not None:
@@ -292,15 +372,20 @@ def run_sweep(ctx: SweepContext, progress: Callable[[float], None] | None = None
         if instances[j].record_qpos:
             settle, measure = ctx.window(float(w))
             trace = SweepTrace(float(w), runs[j].series, settle, measure)
-    faults = tuple((f"{freqs[k % n]:g} rad/s" + (" (current injection)" if k >= n else ""), f)
+    family = ctx.amplitudes_deg.shape[0] > 1
+    faults = tuple((f"{freqs[k % n]:g} rad/s" + (f" at {amps[k % n]:g} deg" if family else "")
+                    + (" (current injection)" if k >= n else ""), f)
                    for k, run in enumerate(runs) for f in run.faults)
     limits = tuple(window_limits(ctx, [runs[j].series] + ([runs[n + j].series] if ctx.direct else []), float(w))
                    for j, w in enumerate(freqs))
     substeps = round(ctx.control_period / ctx.setup.plant.model.opt.timestep)
     steps = int(sum(i.cycles for i in instances)) * substeps
     simulated = float(sum(ctx.duration(float(w)) for w in freqs)) * (2 if ctx.direct else 1)
-    return SweepResult(ctx, freqs, responses, linearized(ctx, tuple(responses)), valid, simulated, steps,
-                       time.perf_counter() - t0, trace, faults, limits, envelope_of(ctx.setup), engine)
+    twins, balance = balanced(ctx)
+    twins = {k: twins[k] for k in responses}
+    return SweepResult(ctx, freqs, responses, twins, valid, simulated, steps, time.perf_counter() - t0, trace,
+                       faults, limits, envelope_of(ctx.setup), small_signal(ctx, tuple(responses)), amps.copy(),
+                       balance, engine)
 
 
 def default_trace_omega(ctx: SweepContext) -> float:
