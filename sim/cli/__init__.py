@@ -21,6 +21,7 @@ def build_parser() -> OneLineParser:
         compare,
         identify,
         linearize,
+        margins,
         parameters,
         report,
         simulate,
@@ -43,6 +44,7 @@ def build_parser() -> OneLineParser:
     report.add_parser(sub)
     parameters.add_parser(sub)
     sizing.add_parser(sub)
+    margins.add_parser(sub, presets)
     return p
 
 

@@ -21,18 +21,22 @@ from engine_gimbal.hydraulics import linearize as linearize_hydraulics
 from engine_gimbal.sim.linear.statespace import StateSpace
 from engine_gimbal.sim.plant.mjcf import Plant, pitch_angle
 from engine_gimbal.sim.plant.setup import equilibrium
+from engine_gimbal.sim.plant.statics import OperatingPoint
 
 OUTPUTS = ("x_p", "x_l1", "p_load")  # m, m, Pa (P_A - P_B)
 ROUTES = ("qacc", "transition")
 
 
 def _operating_data(model: mujoco.MjModel, ctrl: np.ndarray | None = None,
-                    qpos: np.ndarray | None = None) -> mujoco.MjData:
-    """MjData at the operating point: `qpos` (default qpos0) at rest, actuator forces `ctrl` (N) holding it."""
+                    qpos: np.ndarray | None = None, applied: np.ndarray | None = None) -> mujoco.MjData:
+    """MjData at the operating point: `qpos` (default qpos0) at rest, actuator forces `ctrl` (N) and the
+    held generalized force `applied` (qfrc_applied, default none) holding it."""
     data = mujoco.MjData(model)
     mujoco.mj_resetData(model, data)
     if qpos is not None:
         data.qpos[:] = qpos
+    if applied is not None:
+        data.qfrc_applied[:] = applied
     if ctrl is not None:
         data.ctrl[:] = ctrl
     mujoco.mj_forward(model, data)
@@ -50,10 +54,10 @@ def _perturbed_qacc(model, data, qpos0, qvel0, ctrl0, dq=None, dv=None, du=None)
 
 
 def mechanics_qacc_route(model: mujoco.MjModel, ctrl: np.ndarray | None = None, eps: float = 1e-6,
-                         qpos: np.ndarray | None = None):
+                         qpos: np.ndarray | None = None, applied: np.ndarray | None = None):
     """(A_m, B_m) of [dq, qvel]' from central differences of qacc (route "qacc") about `qpos` (default qpos0)."""
     nv, nu = model.nv, model.nu
-    data = _operating_data(model, ctrl, qpos)
+    data = _operating_data(model, ctrl, qpos, applied)
     q0, v0, u0 = data.qpos.copy(), data.qvel.copy(), data.ctrl.copy()
     dadq, dadv, dadu = np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros((nv, nu))
     for k in range(nv):
@@ -71,14 +75,15 @@ def mechanics_qacc_route(model: mujoco.MjModel, ctrl: np.ndarray | None = None, 
 
 
 def mechanics_transition_route(model: mujoco.MjModel, ctrl: np.ndarray | None = None, step: float = 1e-7,
-                               eps: float = 1e-6, qpos: np.ndarray | None = None):
+                               eps: float = 1e-6, qpos: np.ndarray | None = None,
+                               applied: np.ndarray | None = None):
     """(A_m, B_m) from mjd_transitionFD at a tiny step, converted by logm (route "transition"), about
     `qpos` (default qpos0)."""
     nv, nu = model.nv, model.nu
     saved = model.opt.timestep
     try:
         model.opt.timestep = step
-        data = _operating_data(model, ctrl, qpos)
+        data = _operating_data(model, ctrl, qpos, applied)
         ad = np.zeros((2 * nv + model.na, 2 * nv + model.na))
         bd = np.zeros((2 * nv + model.na, nu))
         mujoco.mjd_transitionFD(model, data, eps, True, ad, bd, None, None)
@@ -113,8 +118,11 @@ def output_rows(plant: Plant, engine: int = 0, eps: float = 1e-7, qpos: np.ndarr
     return c
 
 
-def plant_state_space(plant: Plant, hyd: HydraulicParams, route: str = "qacc") -> StateSpace:
-    """The linear plant from valve current (A) to X_p and X_L1 (m), at rest at mid-stroke.
+def plant_state_space(plant: Plant, hyd: HydraulicParams, route: str = "qacc",
+                      point: OperatingPoint | None = None) -> StateSpace:
+    """The linear plant from valve current (A) to X_p and X_L1 (m), at rest at mid-stroke (or at the
+    operating `point`: an offset rod or gimbal angle, a held hinge moment; supply pressure and thrust
+    come with `hyd` and the plant).
 
     The operating point is an exact equilibrium (plant.statics): the rod at mid-stroke, the structure
     deflected under its loads (none but gravity unfired; thrust and its misalignment fired), the rod
@@ -128,16 +136,17 @@ def plant_state_space(plant: Plant, hyd: HydraulicParams, route: str = "qacc") -
     if plant.n_engines != 1:
         raise ValueError(f"linearization: expected a single-engine model, got {plant.n_engines} engines")
     idx = plant.engines[0]
-    rest = equilibrium(plant)
+    rest = equilibrium(plant, point)
     load = rest.rod_force
     ctrl = np.zeros(model.nu)
     ctrl[idx.actuator] = load
-    am, bm = (mechanics_qacc_route(model, ctrl, qpos=rest.qpos) if route == "qacc"
-              else mechanics_transition_route(model, ctrl, qpos=rest.qpos))
+    am, bm = (mechanics_qacc_route(model, ctrl, qpos=rest.qpos, applied=rest.applied) if route == "qacc"
+              else mechanics_transition_route(model, ctrl, qpos=rest.qpos, applied=rest.applied))
     nv = model.nv
     bf = bm[:, idx.actuator]  # response to the piston force
     hold, current = holding_state(hyd, load)
-    h = linearize_hydraulics(hyd, hold, HydraulicInputs(np.array([current]), np.zeros(1), np.zeros(1),
+    rod = float(rest.qpos[idx.rod_qpos] - model.qpos0[idx.rod_qpos])  # m from mid-stroke: the chamber volumes
+    h = linearize_hydraulics(hyd, hold, HydraulicInputs(np.array([current]), np.array([rod]), np.zeros(1),
                                                         np.array([hyd.supply_pressure])))
     nh = len(h.state_names)
     col = {n: k for k, n in enumerate(("current", "rod_position", "rod_velocity"))}

@@ -34,7 +34,7 @@ from engine_gimbal.sim.plant.mjcf import (
     replicate,
     set_model_value,
 )
-from engine_gimbal.sim.plant.statics import Equilibrium, static_equilibrium
+from engine_gimbal.sim.plant.statics import Equilibrium, OperatingPoint, operating_equilibrium, static_equilibrium
 
 
 @dataclass(frozen=True)
@@ -142,10 +142,16 @@ def hydraulic_natural_frequency(plant: Plant, hyd: HydraulicParams) -> float:
     return float(np.sqrt(null_point_coefficients(hyd).oil_column_stiffness / mass))
 
 
-def equilibrium(plant: Plant) -> Equilibrium:
+def equilibrium(plant: Plant, point: OperatingPoint | None = None) -> Equilibrium:
     """The plant at rest with its rods at mid-stroke (plant.statics): every engine's joints deflected
     under its loads and the rod force holding it.  A replicated plant's copies are identical, so one
-    engine is solved and its qpos placed in every copy."""
+    engine is solved and its qpos placed in every copy.  `point` (one engine only): rest at an
+    operating point instead (an offset rod or gimbal angle, a held hinge moment)."""
+    if point is not None and not point.is_default:
+        if plant.n_engines != 1:
+            raise ValueError(f"an operating point: expected a single-engine plant, got {plant.n_engines} engines")
+        e = plant.engines[0]
+        return operating_equilibrium(plant.model, e.rod_dof, e.actuator, e.gimbal_dof, point, plant.half_stroke)
     if plant.n_engines == 1:
         e = plant.engines[0]
         return static_equilibrium(plant.model, e.rod_dof, e.actuator)
