@@ -18,6 +18,7 @@ def build_parser() -> OneLineParser:
     import engine_gimbal
     from engine_gimbal.sim.cli import (
         calibrate,
+        check,
         compare,
         identify,
         linearize,
@@ -45,6 +46,7 @@ def build_parser() -> OneLineParser:
     parameters.add_parser(sub)
     sizing.add_parser(sub)
     margins.add_parser(sub, presets)
+    check.add_parser(sub)
     return p
 
 
