@@ -20,6 +20,7 @@ def build_parser() -> OneLineParser:
         calibrate,
         check,
         compare,
+        export,
         identify,
         linearize,
         margins,
@@ -47,6 +48,7 @@ def build_parser() -> OneLineParser:
     sizing.add_parser(sub)
     margins.add_parser(sub, presets)
     check.add_parser(sub)
+    export.add_parser(sub, presets)
     return p
 
 
