@@ -89,8 +89,8 @@ def test_write_errors(tmp_path):
         write_sweep_csv(tmp_path / "a.csv", [ok, ok])
     with pytest.raises(InputError, match="channel must be a non-empty name without commas.*got 'a,b'"):
         write_sweep_csv(tmp_path / "a.csv", [FrequencyResponse(w, w, w, "a,b", "simulated")])
-    with pytest.raises(InputError, match="source must be one of simulated, linearized, got 'measured'"):
-        sweep_csv_text([FrequencyResponse(w, w, w, "structural", "measured")])
+    with pytest.raises(InputError, match="source must be one of simulated, linearized, measured, got 'guessed'"):
+        sweep_csv_text([FrequencyResponse(w, w, w, "structural", "guessed")])
     with pytest.raises(InputError, match="channel must be"):
         sweep_csv_text([FrequencyResponse(w, w, w, None, "simulated")])
     assert not (tmp_path / "a.csv").exists()
@@ -157,8 +157,8 @@ def test_selection_by_channel_and_source(tmp_path):
     (SWEEP + "30,x_l1,simulated,0,0\n", "1 frequency within channel 'x_l1' / source 'simulated', at least 2"),
     ("omega_rad_s,amplitude_db\n", "no data rows after the header"),
     ("# only a comment\n", "is empty; expected a header line"),
-    (SWEEP.replace("10,x_p,simulated", "10,x_p,measured"),
-     "line 4, column source: expected one of simulated, linearized, got 'measured'"),
+    (SWEEP.replace("10,x_p,simulated", "10,x_p,guessed"),
+     "line 4, column source: expected one of simulated, linearized, measured, got 'guessed'"),
     ("omega_rad_s,amplitude_db,amplitude_db\n1,0,0\n2,0,0\n", "column amplitude_db appears more than once"),
 ])
 def test_read_errors(tmp_path, text, match):

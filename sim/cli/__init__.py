@@ -21,6 +21,7 @@ def build_parser() -> OneLineParser:
         check,
         compare,
         export,
+        frf,
         identify,
         linearize,
         margins,
@@ -49,6 +50,7 @@ def build_parser() -> OneLineParser:
     margins.add_parser(sub, presets)
     check.add_parser(sub)
     export.add_parser(sub, presets)
+    frf.add_parser(sub)
     return p
 
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from engine_gimbal.sim.errors import InputError
 
-SOURCES = ("simulated", "linearized")
+SOURCES = ("simulated", "linearized", "measured")  # measured: a rig record through `gimbal frf --timeseries`
 
 
 def as_float_array(values, name: str) -> np.ndarray:
