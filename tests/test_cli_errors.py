@@ -207,6 +207,10 @@ EVERY_SUBCOMMAND = {
     "report": (("report", "missing-run-folder"), "missing-run-folder"),
     "parameters": (("parameters", "--match", "hydraulic.bulk*"), "matches none"),
     "sizing": (("sizing", "missing-run-folder"), "missing-run-folder"),
+    "margins": (("margins", "--amplitude-deg", "-1"), "--amplitude-deg"),
+    "check": (("check", "--spec", "missing.toml", "missing-run-folder"), "missing.toml"),
+    "export": (("export", "--rod-position-m", "5"), "stroke"),
+    "frf": (("frf", "--timeseries", "missing.csv"), "missing.csv"),
 }
 
 

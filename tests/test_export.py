@@ -2,14 +2,15 @@
 linearization, and the controller's coefficients (JSON, C header) run through direct-form filters
 written here (and in C) against the controller itself."""
 
+import importlib
 import json
 import re
 import subprocess
 
-import control as ct
 import numpy as np
 import pytest
 import scipy.io
+from cli_runner import run_gimbal as gimbal
 from scipy.signal import bilinear
 
 from engine_gimbal.control import build_controller
@@ -17,7 +18,7 @@ from engine_gimbal.control.export import controller_coefficients
 from engine_gimbal.sim.linear.loop import discrete_response
 from engine_gimbal.sim.plant.setup import load_setup
 
-from cli_runner import run_gimbal as gimbal
+ct = importlib.import_module("control")  # python-control (a bare `import control` reads as our folder)
 
 OMEGA = np.geomspace(1.0, 3000.0, 200)  # rad/s, below the 3141.6 rad/s Nyquist frequency
 REL = 1e-9  # the acceptance

@@ -3,9 +3,12 @@ linearized rod loop, and read off a simulated current-injection sweep with a ref
 
 Data produced here is synthetic (made by the simulator)."""
 
-import control as ct
+import importlib
+
 import numpy as np
 import pytest
+from cli_runner import assert_bad_input
+from cli_runner import run_gimbal as gimbal
 
 from engine_gimbal import resources
 from engine_gimbal.sim.config import Setting
@@ -15,8 +18,12 @@ from engine_gimbal.sim.linear.loopgain import LoopResponse, linear_loop
 from engine_gimbal.sim.linear.margins import loop_at_a_time, margins, worst
 from engine_gimbal.sim.linear.statespace import plant_modes
 
+ct = importlib.import_module("control")  # python-control (a bare `import control` reads as our folder)
 
-def _tf_loop(tf, w=np.geomspace(1e-2, 1e3, 3000), source="analytic"):
+ANALYTIC_GRID = np.geomspace(1e-2, 1e3, 3000)  # rad/s
+
+
+def _tf_loop(tf, w=ANALYTIC_GRID, source="analytic"):
     return LoopResponse.single(w, tf(1j * w), source, evaluate=lambda x: tf(1j * np.asarray(x)))
 
 
@@ -190,3 +197,84 @@ def test_injection_sweep_margins_match_the_linearization(order, preset):
     assert abs(sim.delay_margin_s - lin.delay_margin_s) < np.radians(DEG_TOL) / lin.phase_margin.omega_rad_s
     assert abs(sim.modulus_margin_db - lin.modulus_margin_db) < DB_TOL
     assert abs(sim.disk_gain_range_db[1] - lin.disk_gain_range_db[1]) < DB_TOL
+
+
+# ---- the command line --------------------------------------------------------------------------------
+
+
+
+def test_cli_margins_prints_and_writes_what_margins_computes(tmp_path, paper_loop):
+    import json
+
+    loop, _ = paper_loop
+    out = tmp_path / "m"
+    r = gimbal("margins", "--controller", "paper", "--out", out)
+    assert r.returncode == 0, r.stderr
+    got = json.loads((out / "margins.json").read_text())["margins"][0]["loops"][0]
+    want = margins(loop).loops[0]
+    assert got["gain_margin_db"] == pytest.approx(want.gain_margin.margin, rel=1e-12)
+    assert got["phase_margin_deg"] == pytest.approx(want.phase_margin.margin, rel=1e-12)
+    assert f"{want.gain_margin.margin:.2f} dB" in r.stdout and "loop gain at mode" in r.stdout
+    assert sorted(p.name for p in out.iterdir()) == ["loop_bode.png", "margins.json", "nichols.png"]
+
+
+def test_cli_margins_worst_case_over_operating_points(tmp_path):
+    import json
+
+    points = tmp_path / "points.toml"
+    points.write_text('[[point]]\nname = "mid"\n\n[[point]]\nname = "loaded"\nhinge_moment_nm = 30000.0\n'
+                      'rod_position_m = 0.05\n')
+    r = gimbal("margins", "--controller", "uncompensated", "--operating-points", points, "--json")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    pms = [m["loops"][0]["phase_margin_deg"] for m in doc["margins"]]
+    gms = [m["loops"][0]["gain_margin_db"] for m in doc["margins"]]
+    assert doc["worst"]["phase_margin_deg"] == {"value": min(pms), "point": ["mid", "loaded"][int(np.argmin(pms))]}
+    assert doc["worst"]["gain_margin_db"]["value"] == min(abs(g) for g in gms)
+    assert gms[0] != gms[1]  # the load moved the loop (a smaller pressure drop across the valve)
+
+
+def test_cli_margins_from_a_loop_gain_table(tmp_path, paper_loop):
+    """--data: the loop gain written as a sweep CSV (300 log-spaced points) gives the exact loop's
+    margins within 0.05 dB / 0.3 deg (test_data_margins_interpolate_between_points)."""
+    import json
+
+    from engine_gimbal.sim.frequency.response import FrequencyResponse
+    from engine_gimbal.sim.frequency.tables import write_sweep_csv
+
+    loop, _ = paper_loop
+    w = np.geomspace(2.0, 600.0, 300)
+    write_sweep_csv(tmp_path / "f.csv", [FrequencyResponse.from_complex(w, loop.at(w)[:, 0, 0], "open_loop_direct",
+                                                                        "linearized")])
+    r = gimbal("margins", "--data", tmp_path / "f.csv", "--json")
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout)["margins"][0]["loops"][0]
+    exact = margins(loop).loops[0]
+    assert abs(got["gain_margin_db"] - exact.gain_margin.margin) < 0.05
+    assert abs(got["phase_margin_deg"] - exact.phase_margin.margin) < 0.3
+
+
+@pytest.mark.parametrize("args, what", [
+    (("--amplitude-deg", "0.5"), "describing-function loop (issue 18)"),
+    (("--data", "x.csv", "--rod-position-m", "0.01"), "--rod-position-m"),
+    (("--source", "simulated"), "--source"),
+    (("--rod-position-m", "0.01", "--operating-points", "p.toml"), "--operating-points"),
+])
+def test_cli_margins_bad_input(tmp_path, args, what):
+    assert_bad_input(gimbal("margins", *args, cwd=tmp_path), what)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_measure_loop_refines_inside_its_brackets():
+    """A coarse grid of five frequencies around the uncompensated loop's 86 rad/s phase crossing, one
+    round of two points per bracket: the second sweep measures only new frequencies inside the first
+    sweep's brackets, and the merged grid holds both."""
+    job = SweepJob(None, None, "uncompensated", amplitude_deg=SMALL_DEG, sets=NO_COULOMB)
+    coarse = (60.0, 75.0, 95.0, 120.0, 200.0)
+    ml = measure_loop(job, coarse=coarse, rounds=1, points=2)
+    first, second = ml.sweeps
+    found = brackets(first.omega_rad_s, first.responses["open_loop_direct"])
+    assert found and all(any(lo < w < hi for lo, hi in found) for w in second.omega_rad_s)
+    assert not set(second.omega_rad_s) & set(coarse)
+    assert np.array_equal(ml.loop.omega_rad_s, np.sort(np.concatenate([first.omega_rad_s, second.omega_rad_s])))
+    assert ml.frequencies_per_round == (5, len(second.omega_rad_s))

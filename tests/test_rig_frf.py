@@ -6,14 +6,13 @@ import csv
 
 import numpy as np
 import pytest
+from cli_runner import assert_bad_input
+from cli_runner import run_gimbal as gimbal
 
 from engine_gimbal.sim.errors import InputError
 from engine_gimbal.sim.frequency.rig import read_record, record_responses
 from engine_gimbal.sim.frequency.sweep import SweepJob, resolve, run_sweep
 from engine_gimbal.sim.frequency.tables import read_frf
-
-from cli_runner import assert_bad_input
-from cli_runner import run_gimbal as gimbal
 
 FREQUENCIES = (10.0, 40.0, 70.0)  # rad/s: tracking, the bandwidth, the first composite mode
 PRESET = "paper"

@@ -7,6 +7,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from cli_runner import assert_bad_input
+from cli_runner import run_gimbal as gimbal
 
 from engine_gimbal import resources
 from engine_gimbal.sim.errors import InputError
@@ -14,15 +16,15 @@ from engine_gimbal.sim.frequency.response import FrequencyResponse
 from engine_gimbal.sim.frequency.spec import SpecPoint, check_response, read_spec
 from engine_gimbal.sim.frequency.tables import write_sweep_csv
 
-from cli_runner import assert_bad_input
-from cli_runner import run_gimbal as gimbal
-
 SPECS = resources.default_config().parent / "specs"
 EXAMPLE, TIGHTENED = SPECS / "paper_actuator_illustrative.toml", SPECS / "paper_actuator_tightened.toml"
 EPS_DB, EPS_DEG = 0.01, 0.05  # "just": a hundredth of a dB, a twentieth of a degree
 
 
-def _known(w=np.geomspace(1.0, 200.0, 60)):
+KNOWN_GRID = np.geomspace(1.0, 200.0, 60)  # rad/s
+
+
+def _known(w=KNOWN_GRID):
     """A second-order response, 30 rad/s, zeta 0.3 (a resonance peak of +4.4 dB near 27 rad/s)."""
     s = 1j * w
     h = 900.0 / (s * s + 18.0 * s + 900.0)

@@ -37,9 +37,8 @@ class Record:
     segments: tuple[tuple[float, slice], ...]
 
 
-def read_record(path: str | Path) -> Record:
-    """A stepped-sine record (see the module docstring); InputError naming the line on anything else."""
-    path = Path(path)
+def _rows(path: Path) -> tuple[list[str], list[tuple[int, list[float]]]]:
+    """The header and (line number, values) of every data line."""
     if not path.is_file():
         raise InputError(f"time-series file not found: {path}")
     try:
@@ -56,32 +55,23 @@ def read_record(path: str | Path) -> Record:
             continue
         if len(fields) != len(header):
             raise InputError(f"{path}, line {lineno}: expected {len(header)} fields ({','.join(header)}), got {len(fields)}")
-        try:
-            values = [float(f) for f in fields]
-        except ValueError:
-            bad = next(f for f in fields if not _is_number(f))
-            raise InputError(f"{path}, line {lineno}: expected numbers, got {bad!r}") from None
+        bad = next((f for f in fields if not _is_number(f)), None)
+        if bad is not None:
+            raise InputError(f"{path}, line {lineno}: expected numbers, got {bad!r}")
+        values = [float(f) for f in fields]
         if not all(math.isfinite(v) for v in values):
             raise InputError(f"{path}, line {lineno}: expected finite numbers, got {line.strip()!r}")
         rows.append((lineno, values))
     if header is None:
         raise InputError(f"time-series file {path} is empty; expected a header line")
-    missing = [c for c in REQUIRED if c not in header]
-    responses = tuple(c for c in header if c not in REQUIRED)
-    if missing or not responses or len(set(header)) != len(header):
-        raise InputError(f"{path}: expected columns {','.join(REQUIRED)} and one or more response columns (each "
-                         f"named once), got {','.join(header)}")
-    if not rows:
-        raise InputError(f"{path}: no data rows after the header")
-    data = np.array([v for _, v in rows])
-    lines = [n for n, _ in rows]
-    cols = {name: data[:, k] for k, name in enumerate(header)}
-    omega, t = cols["omega_rad_s"], cols["time_s"]
+    return header, rows
+
+
+def _segments(path: Path, omega: np.ndarray, t: np.ndarray, lines: list[int]) -> tuple[tuple[float, slice], ...]:
+    """Contiguous runs of one frequency, each with time increasing."""
     starts = [0] + [k for k in range(1, len(omega)) if omega[k] != omega[k - 1]]
-    bounds = list(zip(starts, starts[1:] + [len(omega)]))
-    seen = set()
-    segments = []
-    for a, b in bounds:
+    seen, segments = set(), []
+    for a, b in zip(starts, starts[1:] + [len(omega)]):
         w = float(omega[a])
         if w <= 0:
             raise InputError(f"{path}, line {lines[a]}: expected omega_rad_s > 0, got {w:g}")
@@ -95,7 +85,23 @@ def read_record(path: str | Path) -> Record:
             raise InputError(f"{path}, line {lines[k]}: expected time_s increasing within a segment, got {t[k]:g} after "
                              f"{t[k - 1]:g}")
         segments.append((w, slice(a, b)))
-    return Record(cols, responses, tuple(segments))
+    return tuple(segments)
+
+
+def read_record(path: str | Path) -> Record:
+    """A stepped-sine record (see the module docstring); InputError naming the line on anything else."""
+    path = Path(path)
+    header, rows = _rows(path)
+    missing = [c for c in REQUIRED if c not in header]
+    responses = tuple(c for c in header if c not in REQUIRED)
+    if missing or not responses or len(set(header)) != len(header):
+        raise InputError(f"{path}: expected columns {','.join(REQUIRED)} and one or more response columns (each "
+                         f"named once), got {','.join(header)}")
+    if not rows:
+        raise InputError(f"{path}: no data rows after the header")
+    data = np.array([v for _, v in rows])
+    cols = {name: data[:, k] for k, name in enumerate(header)}
+    return Record(cols, responses, _segments(path, cols["omega_rad_s"], cols["time_s"], [n for n, _ in rows]))
 
 
 def _is_number(text: str) -> bool:

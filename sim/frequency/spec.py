@@ -99,15 +99,16 @@ def _number(value, where: str, positive: bool = False) -> float:
     return float(value)
 
 
-def read_spec(path: str | Path) -> Specification:
-    """A specification file (see the module docstring); InputError with the file and key on anything else."""
-    path = Path(path)
+def _toml(path: Path, what: str) -> dict:
     if not path.is_file():
-        raise InputError(f"specification file not found: {path}")
+        raise InputError(f"{what} file not found: {path}")
     try:
-        doc = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise InputError(f"specification {path}: expected TOML, got {exc}") from None
+        raise InputError(f"{what} {path}: expected TOML, got {exc}") from None
+
+
+def _head(doc: dict, path: Path) -> dict:
     unknown = sorted(set(doc) - {"spec", "point", "margins"})
     if unknown:
         raise InputError(f"specification {path}: unknown table {unknown[0]!r}; expected [spec], [[point]], [margins]")
@@ -120,34 +121,44 @@ def read_spec(path: str | Path) -> Specification:
     for key in ("name", "channel"):
         if not isinstance(head.get(key), str) or not head[key].strip():
             raise InputError(f"specification {path} [spec]: expected {key} a non-empty string, got {head.get(key)!r}")
-    source = head.get("source", "simulated")
-    if source not in SOURCES:
-        raise InputError(f"specification {path} [spec]: expected source one of {', '.join(SOURCES)}, got {source!r}")
+    if head.get("source", "simulated") not in SOURCES:
+        raise InputError(f"specification {path} [spec]: expected source one of {', '.join(SOURCES)}, got "
+                         f"{head.get('source')!r}")
+    return head
+
+
+def _point(t: dict, where: str, previous: SpecPoint | None) -> SpecPoint:
+    bad = sorted(set(t) - set(POINT_KEYS))
+    if bad:
+        raise InputError(f"{where}: unknown key {bad[0]!r}; expected {', '.join(POINT_KEYS)}")
+    if "omega_rad_s" not in t:
+        raise InputError(f"{where}: expected omega_rad_s, got none")
+    w = _number(t["omega_rad_s"], f"{where} omega_rad_s", positive=True)
+    if previous is not None and w <= previous.omega_rad_s:
+        raise InputError(f"{where}: expected omega_rad_s increasing strictly, got {w:g} after {previous.omega_rad_s:g}")
+    bounds = {b: _number(t[b], f"{where} {b}") for b in BOUNDS if b in t}
+    if not bounds:
+        raise InputError(f"{where}: expected at least one of {', '.join(BOUNDS)}, got none")
+    for lo, hi in (("amplitude_min_db", "amplitude_max_db"), ("phase_min_deg", "phase_max_deg")):
+        if lo in bounds and hi in bounds and bounds[lo] >= bounds[hi]:
+            raise InputError(f"{where}: expected {lo} < {hi}, got {bounds[lo]:g} and {bounds[hi]:g}")
+    rule = t.get("rule", "")
+    if not isinstance(rule, str):
+        raise InputError(f"{where} rule: expected a string, got {rule!r}")
+    return SpecPoint(w, bounds, rule)
+
+
+def _points(doc: dict, path: Path) -> tuple[SpecPoint, ...]:
     tables = doc.get("point")
     if not isinstance(tables, list) or not tables:
         raise InputError(f"specification {path}: expected one or more [[point]] tables, got none")
-    points = []
+    points: list[SpecPoint] = []
     for k, t in enumerate(tables, start=1):
-        where = f"specification {path} [[point]] {k}"
-        bad = sorted(set(t) - set(POINT_KEYS))
-        if bad:
-            raise InputError(f"{where}: unknown key {bad[0]!r}; expected {', '.join(POINT_KEYS)}")
-        if "omega_rad_s" not in t:
-            raise InputError(f"{where}: expected omega_rad_s, got none")
-        w = _number(t["omega_rad_s"], f"{where} omega_rad_s", positive=True)
-        if points and w <= points[-1].omega_rad_s:
-            raise InputError(f"{where}: expected omega_rad_s increasing strictly, got {w:g} after "
-                             f"{points[-1].omega_rad_s:g}")
-        bounds = {b: _number(t[b], f"{where} {b}") for b in BOUNDS if b in t}
-        if not bounds:
-            raise InputError(f"{where}: expected at least one of {', '.join(BOUNDS)}, got none")
-        for lo, hi in (("amplitude_min_db", "amplitude_max_db"), ("phase_min_deg", "phase_max_deg")):
-            if lo in bounds and hi in bounds and bounds[lo] >= bounds[hi]:
-                raise InputError(f"{where}: expected {lo} < {hi}, got {bounds[lo]:g} and {bounds[hi]:g}")
-        rule = t.get("rule", "")
-        if not isinstance(rule, str):
-            raise InputError(f"{where} rule: expected a string, got {rule!r}")
-        points.append(SpecPoint(w, bounds, rule))
+        points.append(_point(t, f"specification {path} [[point]] {k}", points[-1] if points else None))
+    return tuple(points)
+
+
+def _tolerances(head: dict, points, path: Path) -> dict:
     tols = {}
     for key, kind in (("amplitude_tol_db", "amplitude"), ("phase_tol_deg", "phase")):
         if key in head:
@@ -155,17 +166,30 @@ def read_spec(path: str | Path) -> Specification:
         elif any(b.startswith(kind) for p in points for b in p.bounds):
             raise InputError(f"specification {path} [spec]: expected {key} (the scale of a {kind} margin in the "
                              f"score), got none")
+    return tols
+
+
+def _minima(doc: dict, path: Path) -> dict:
     minima = doc.get("margins", {})
     if not isinstance(minima, dict):
         raise InputError(f"specification {path}: expected [margins] a table, got {type(minima).__name__}")
     bad = sorted(set(minima) - set(MARGIN_KEYS))
     if bad:
         raise InputError(f"specification {path} [margins]: unknown key {bad[0]!r}; expected {', '.join(MARGIN_KEYS)}")
-    margins = {k: _number(v, f"specification {path} [margins] {k}") for k, v in minima.items()}
+    return {k: _number(v, f"specification {path} [margins] {k}") for k, v in minima.items()}
+
+
+def read_spec(path: str | Path) -> Specification:
+    """A specification file (see the module docstring); InputError with the file and key on anything else."""
+    path = Path(path)
+    doc = _toml(path, "specification")
+    head = _head(doc, path)
+    points = _points(doc, path)
+    tols = _tolerances(head, points, path)
     description = head.get("description", "")
-    return Specification(head["name"], head["channel"], source, tuple(points), tols.get("amplitude_tol_db"),
-                         tols.get("phase_tol_deg"), margins, description if isinstance(description, str) else "",
-                         str(path))
+    return Specification(head["name"], head["channel"], head.get("source", "simulated"), points,
+                         tols.get("amplitude_tol_db"), tols.get("phase_tol_deg"), _minima(doc, path),
+                         description if isinstance(description, str) else "", str(path))
 
 
 @dataclass(frozen=True)
