@@ -278,3 +278,21 @@ def test_measure_loop_refines_inside_its_brackets():
     assert not set(second.omega_rad_s) & set(coarse)
     assert np.array_equal(ml.loop.omega_rad_s, np.sort(np.concatenate([first.omega_rad_s, second.omega_rad_s])))
     assert ml.frequencies_per_round == (5, len(second.omega_rad_s))
+
+
+def test_sweep_report_has_the_margins_of_its_loop_gain(tmp_path):
+    """`gimbal report` of a sweep with the injection twin: a margins section per source whose lowest
+    gain margin is margins() of the CSV's open_loop_direct (printed to 0.01 dB)."""
+    from engine_gimbal.sim.frequency.tables import read_frf
+
+    out = tmp_path / "s"
+    r = gimbal("sweep", "--controller", "uncompensated", "--frequencies", "10,20,60,80,90,100", "--direct",
+               "--amplitude-deg", "0.1", "--out", out)
+    assert r.returncode == 0, r.stderr
+    md = gimbal("report", out, "--stdout").stdout
+    assert "\n### Stability margins\n" in md
+    for source in ("simulated", "linearized"):
+        f = read_frf(out / "frequency_response.csv", "open_loop_direct", source)
+        gm = margins(LoopResponse.single(f.omega_rad_s, f.complex(), source)).loops[0].gain_margin
+        block = md.split(f"Loop gain open_loop_direct ({source})")[1]
+        assert f"| lowest gain margin | {gm.margin:.2f} dB | at {gm.omega_rad_s:.2f} rad/s |" in block

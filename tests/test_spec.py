@@ -186,3 +186,23 @@ def test_paper_passes_the_example_and_fails_the_tightened_copy(paper_sweep_csv):
     r = read_frf(paper_sweep_csv / "frequency_response.csv", "x_l1", "simulated")
     assert check_response(read_spec(TIGHTENED), r).points and not check_response(read_spec(TIGHTENED), r).passed
     assert check_response(_scaled(read_spec(TIGHTENED), 1 / 1.25), r).passed
+
+
+def test_minimum_margins_are_checked_on_the_loop_gain(tmp_path):
+    """[margins] read off the CSV's open_loop_direct: a minimum just below the loop's gain margin
+    passes, just above fails (exit 1), the envelope itself passing both times."""
+    from engine_gimbal.sim.linear.loopgain import LoopResponse
+    from engine_gimbal.sim.linear.margins import margins
+
+    w = KNOWN_GRID
+    s = 1j * w
+    loop = 40.0 / (s * (s / 10.0 + 1.0) * (s / 40.0 + 1.0))
+    csv = tmp_path / "frequency_response.csv"
+    write_sweep_csv(csv, [_known(), FrequencyResponse.from_complex(w, loop, "open_loop_direct", "simulated")])
+    gm = margins(LoopResponse.single(w, loop, "l")).loops[0].gain_margin.margin
+    for minimum, code in ((gm - 0.01, 0), (gm + 0.01, 1)):
+        spec = _write(tmp_path, [{"omega_rad_s": 10.0, "amplitude_max_db": 10.0}], name=f"m{code}",
+                      extra=f"\n[margins]\ngain_margin_db = {minimum!r}\nphase_margin_deg = 1.0\n")
+        r = gimbal("check", "--spec", spec, tmp_path)
+        assert r.returncode == code, r.stdout
+        assert ("margin gain_margin_db" in r.stdout) and (("FAIL" in r.stdout) == bool(code))

@@ -29,6 +29,9 @@ from engine_gimbal.sim.frequency.features import (
     largest_difference,
     response_features,
 )
+from engine_gimbal.sim.linear.loopgain import LoopResponse
+from engine_gimbal.sim.linear.margins import margins
+from engine_gimbal.sim.output.margins import margins_rows
 from engine_gimbal.sim.output.run import RUN_JSON, SCENARIO_CSV, SWEEP_CSV, RunRecord
 from engine_gimbal.sim.output.sizing import sizing_of, sizing_rows
 from engine_gimbal.sim.signals import DISPLAY_UNITS, channel
@@ -77,6 +80,7 @@ LINEARIZED_NOTE = ("The linearized curves are the small-signal loop: the control
                    "where the preset has one) with the integral gates open, at mid-stroke. They are not linearized at "
                    "this sweep's amplitude: where the simulated loop leaves the e_n band or meets a limit, the two "
                    "differ, and margins read off the linearized curves are not those of this run.")
+LOOP_CHANNEL = "open_loop_direct"  # the loop gain the margins are read off (current injection)
 LIMIT_COLUMNS = (("valve_current_beyond_rated_s", "current beyond rated"), ("spool_on_stop_s", "spool on its stops"),
                  ("rod_on_end_stop_s", "rod on its end stop"), ("cavitation_floor_s", "at the cavitation floor"))
 
@@ -131,6 +135,7 @@ class Report:
     limits: tuple = ()  # sweeps: per frequency the limits reached while measured (SweepInfo.limits)
     envelope: dict | None = None  # the limits judged against (timedomain.measures.Envelope, SI)
     sizing: tuple[tuple[str, str, str], ...] = ()  # scenarios: output.sizing rows (quantity, value, note)
+    margins: tuple[tuple[str, tuple], ...] = ()  # sweeps: (source, output.margins rows) of the loop gain
 
     @property
     def checks_passed(self) -> bool:
@@ -224,9 +229,11 @@ def _sweep(record: RunRecord) -> dict:
               ("instance-steps", sw.instance_steps, ""), ("versions", _versions(record), ""))
     features = tuple(response_features(r, CLOSED_LOOP_DC_GAIN_DB if r.channel in BANDWIDTH_CHANNELS else None)
                      for r in kept)
+    loop_rows = tuple((r.source, tuple(margins_rows(margins(LoopResponse.single(r.omega_rad_s, r.complex(), r.source)))))
+                      for r in kept if r.channel == LOOP_CHANNEL and r.phase_deg is not None and r.omega_rad_s.size >= 2)
     return {"parameters": params, "checks": tuple(checks), "features": features,
             "differences": tuple(differences), "invalid_channels": invalid, "limits": tuple(sw.limits),
-            "envelope": dict(sw.envelope) or None}
+            "envelope": dict(sw.envelope) or None, "margins": loop_rows}
 
 
 def _unit_of(key: str) -> str:
@@ -404,6 +411,7 @@ def _sweep_results(report: Report) -> list[str]:
                      "already there; bandwidth and crossing interpolated linearly in log omega between grid points."),
                 ""]
     out += _limits_section(report)
+    out += _margins_section(report)
     out += ["### Amplitude peaks and dips", ""]
     rows = [(_label(f.channel), f.source, e.kind, _fixed(e.omega_rad_s), _fixed(e.amplitude_db),
              _fixed(e.refined_omega_rad_s), _fixed(e.refined_amplitude_db), _fixed(e.phase_omega_rad_s, none="-"))
@@ -434,6 +442,20 @@ def _sweep_results(report: Report) -> list[str]:
     if report.invalid_channels:
         out += ["", (f"Left out: {', '.join(report.invalid_channels)} (flagged not valid in {RUN_JSON} for this "
                      "preset: feedforward or gain switching).")]
+    return out
+
+
+def _margins_section(report: Report) -> list[str]:
+    if not report.margins:
+        return []
+    out = ["### Stability margins", ""]
+    for source, rows in report.margins:
+        out += [f"Loop gain {LOOP_CHANNEL} ({source}), broken at the valve current:", ""]
+        out += _table(("margin", "value", "where"), list(rows))
+        out += [""]
+    out += [("Read off the sweep's own grid, interpolated in log omega between its points: a coarse grid places "
+             "the crossings roughly. `gimbal margins --measure` refines the grid around them; `gimbal margins` "
+             "gives the linearized loop's exactly (small signal)."), ""]
     return out
 
 
