@@ -127,6 +127,7 @@ def test_operating_points_file_and_cases(tmp_path):
     ('[[point]]\nname = "a"\nspeed = 1\n', "unknown key 'speed'"),
     ('[[point]]\nname = "a"\n[[point]]\nname = "a"\n', "unique names"),
     ('[[point]]\nname = "a"\nsupply_pa = 5.0\n', "hydraulics.supply_pressure_pa"),
+    ('[[point]]\nname = "a"\nactual_supply_pa = 5.0\n', "actual supply"),
     ("title = 'x'\n", "expected one or more"),
 ])
 def test_malformed_operating_points_are_refused(tmp_path, text, what):
@@ -141,3 +142,25 @@ def test_a_point_off_the_stroke_is_bad_input(setup6):
 
     with pytest.raises(InputError, match="stroke"):
         linear_loop_at(None, None, "paper", (), OperatingCase("far", OperatingPoint(rod_position_m=0.5)))
+
+
+def test_a_sagging_supply_lowers_the_loop_gain_as_the_valve_flow_gain(setup6):
+    """The valve sees 22 of the nominal 24 MPa, the controller keeps its nominal scaling: below the
+    loop's crossover (1-5 rad/s, loop gain ~ K_q / s) the loop gain falls by the null flow-gain ratio
+    K_q(22 MPa) / K_q(24 MPa) of hydraulics.null_point_coefficients, within 1e-4 (leakage and the
+    pressure-flow coefficient move it by less); the nominal-supply parameter instead leaves the loop
+    as it was (the current scaling follows it)."""
+    from engine_gimbal.hydraulics import null_point_coefficients
+    from engine_gimbal.sim.config import Setting
+    from engine_gimbal.sim.linear.operating import OperatingCase, operating_point
+
+    w = np.array([1.0, 2.0, 5.0])
+    nominal = linear_loop_at(None, None, "uncompensated", (), OperatingCase("n", operating_point()))
+    sag = linear_loop_at(None, None, "uncompensated", (), OperatingCase("s", operating_point(actual_supply_pa=2.2e7)))
+    ratio = np.abs(sag.loop.at(w)[:, 0, 0] / nominal.loop.at(w)[:, 0, 0])
+    h = setup6.hydraulics
+    expected = null_point_coefficients(h, 2.2e7).flow_gain / null_point_coefficients(h).flow_gain
+    assert np.allclose(ratio, expected, rtol=1e-4) and expected < 0.97
+    renominal = linear_loop_at(None, None, "uncompensated", (Setting("hydraulics.supply_pressure_pa", 2.2e7, "test"),),
+                               OperatingCase("p", operating_point()))
+    assert np.allclose(np.abs(renominal.loop.at(w)[:, 0, 0] / nominal.loop.at(w)[:, 0, 0]), 1.0, rtol=1e-3)

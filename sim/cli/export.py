@@ -46,6 +46,10 @@ def add_parser(sub, presets):
                        help="linearize where the gimbal rests at A deg (default: mid-stroke)")
     p.add_argument("--hinge-moment-nm", type=float, default=None, metavar="M",
                    help="a held external moment about the gimbal axis, N m (default: none)")
+    p.add_argument("--actual-supply-pa", type=float, default=None, metavar="PA",
+                   help="the supply pressure the valve sees at the operating point, Pa, while the controller keeps "
+                        "the current scaling of the nominal supply (--supply-pa sets the nominal one, to which the "
+                        "scaling is matched; default: the nominal supply)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help=f"output folder, new or empty, for {', '.join(FILES)} (default: runs/export-<date>-<time>)")
     p.set_defaults(func=run)
@@ -60,7 +64,8 @@ def run(args) -> int:
     if args.show_config:
         sys.stdout.write(show_config(setup))
         return ExitCode.OK
-    point = operating_point(args.rod_position_m, args.gimbal_angle_deg, args.hinge_moment_nm, "the operating point")
+    point = operating_point(args.rod_position_m, args.gimbal_angle_deg, args.hinge_moment_nm, "the operating point",
+                            args.actual_supply_pa)
     out = run_folder(args.out, "export")
     try:
         ss = plant_state_space(setup.plant, setup.hydraulics, point=point)

@@ -53,6 +53,10 @@ def add_parser(sub, presets):
                             "mid-stroke)")
     p.add_argument("--hinge-moment-nm", type=float, default=None, metavar="M",
                    help="a held external moment about the gimbal axis, N m (default: none)")
+    p.add_argument("--actual-supply-pa", type=float, default=None, metavar="PA",
+                   help="the supply pressure the valve sees at the operating point, Pa, while the controller keeps "
+                        "the current scaling of the nominal supply (--supply-pa sets the nominal one, to which the "
+                        "scaling is matched; default: the nominal supply)")
     p.add_argument("--operating-points", type=Path, default=None, metavar="TOML",
                    help="margins at every [[point]] of this file (name, rod_position_m or gimbal_angle_deg, "
                         "hinge_moment_nm, supply_pa, thrust_kn) and the worst case over them (default: the one "
@@ -81,11 +85,13 @@ def add_parser(sub, presets):
 def _cases(args) -> tuple[OperatingCase, ...]:
     if args.operating_points is not None:
         given = [f for f, v in (("--rod-position-m", args.rod_position_m), ("--gimbal-angle-deg", args.gimbal_angle_deg),
-                                ("--hinge-moment-nm", args.hinge_moment_nm)) if v is not None]
+                                ("--hinge-moment-nm", args.hinge_moment_nm),
+                                ("--actual-supply-pa", args.actual_supply_pa)) if v is not None]
         if given:
             raise InputError(f"{given[0]}: expected either it or --operating-points (whose points say where), got both")
         return read_operating_points(args.operating_points)
-    point = operating_point(args.rod_position_m, args.gimbal_angle_deg, args.hinge_moment_nm, "the operating point")
+    point = operating_point(args.rod_position_m, args.gimbal_angle_deg, args.hinge_moment_nm, "the operating point",
+                            args.actual_supply_pa)
     return (OperatingCase(point.describe(), point),)
 
 
@@ -95,7 +101,8 @@ def _check_options(args) -> None:
     if args.data is not None or args.measure:
         what = "--data" if args.data is not None else "--measure"
         given = [f for f, v in (("--rod-position-m", args.rod_position_m), ("--gimbal-angle-deg", args.gimbal_angle_deg),
-                                ("--hinge-moment-nm", args.hinge_moment_nm), ("--operating-points", args.operating_points))
+                                ("--hinge-moment-nm", args.hinge_moment_nm), ("--actual-supply-pa", args.actual_supply_pa),
+                                ("--operating-points", args.operating_points))
                  if v is not None]
         if given:
             raise InputError(f"{given[0]}: expected only with the linearization (an injection sweep runs at "

@@ -121,8 +121,8 @@ def output_rows(plant: Plant, engine: int = 0, eps: float = 1e-7, qpos: np.ndarr
 def plant_state_space(plant: Plant, hyd: HydraulicParams, route: str = "qacc",
                       point: OperatingPoint | None = None) -> StateSpace:
     """The linear plant from valve current (A) to X_p and X_L1 (m), at rest at mid-stroke (or at the
-    operating `point`: an offset rod or gimbal angle, a held hinge moment; supply pressure and thrust
-    come with `hyd` and the plant).
+    operating `point`: an offset rod or gimbal angle, a held hinge moment, the supply the valve sees;
+    the nominal supply and thrust come with `hyd` and the plant).
 
     The operating point is an exact equilibrium (plant.statics): the rod at mid-stroke, the structure
     deflected under its loads (none but gravity unfired; thrust and its misalignment fired), the rod
@@ -144,10 +144,11 @@ def plant_state_space(plant: Plant, hyd: HydraulicParams, route: str = "qacc",
               else mechanics_transition_route(model, ctrl, qpos=rest.qpos, applied=rest.applied))
     nv = model.nv
     bf = bm[:, idx.actuator]  # response to the piston force
-    hold, current = holding_state(hyd, load)
+    supply = hyd.supply_pressure if point is None or point.supply_pa is None else point.supply_pa
+    hold, current = holding_state(hyd, load, supply)
     rod = float(rest.qpos[idx.rod_qpos] - model.qpos0[idx.rod_qpos])  # m from mid-stroke: the chamber volumes
     h = linearize_hydraulics(hyd, hold, HydraulicInputs(np.array([current]), np.array([rod]), np.zeros(1),
-                                                        np.array([hyd.supply_pressure])))
+                                                        np.array([supply])))
     nh = len(h.state_names)
     col = {n: k for k, n in enumerate(("current", "rod_position", "rod_velocity"))}
     pos, vel = idx.rod_dof, nv + idx.rod_dof

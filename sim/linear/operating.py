@@ -1,8 +1,9 @@
 """Operating points of the linearization, one or a list, and the small-signal loop at each.
 
 An operating case is where the plant rests (`plant.statics.OperatingPoint`: an offset rod or a
-gimbal angle, a held hinge moment) together with the registered parameters it sets (supply pressure
-`hydraulics.supply_pressure_pa`, thrust `load.thrust_n`), so a case is resolved through the same
+gimbal angle, a held hinge moment, the supply pressure the valve actually sees) together with the
+registered parameters it sets (the nominal supply `hydraulics.supply_pressure_pa`, to which the
+controller's current scaling is matched, and the thrust `load.thrust_n`), resolved through the same
 parameter registry and layers as every run.
 
 A list of cases is a TOML file (angles in deg, pressures in Pa, thrust in kN at this edge only):
@@ -11,7 +12,9 @@ A list of cases is a TOML file (angles in deg, pressures in Pa, thrust in kN at 
     name = "fired, gimbal at 4 deg"     # required, unique
     gimbal_angle_deg = 4.0              # or rod_position_m (m from mid-stroke); default mid-stroke
     hinge_moment_nm = 0.0               # a held external moment about the gimbal axis, N m
-    supply_pa = 21.0e6                  # default: the configuration's
+    actual_supply_pa = 22.0e6           # the supply the valve sees (the controller keeps its nominal
+                                        #   scaling); default: the nominal supply
+    supply_pa = 24.0e6                  # the nominal supply (a parameter); default: the configuration's
     thrust_kn = 1200.0                  # default: the configuration's
 """
 
@@ -31,7 +34,8 @@ from engine_gimbal.sim.linear.statespace import StateSpace, plant_modes
 from engine_gimbal.sim.plant.setup import Setup, load_setup
 from engine_gimbal.sim.plant.statics import OperatingPoint
 
-POINT_KEYS = ("name", "rod_position_m", "gimbal_angle_deg", "hinge_moment_nm", "supply_pa", "thrust_kn")
+POINT_KEYS = ("name", "rod_position_m", "gimbal_angle_deg", "hinge_moment_nm", "actual_supply_pa", "supply_pa",
+              "thrust_kn")
 # key -> (registered parameter, SI per unit of the key)
 POINT_PARAMETERS = {"supply_pa": ("hydraulics.supply_pressure_pa", 1.0), "thrust_kn": ("load.thrust_n", 1e3)}
 
@@ -50,18 +54,21 @@ class OperatingCase:
 
 
 def operating_point(rod_position_m: float | None = None, gimbal_angle_deg: float | None = None,
-                    hinge_moment_nm: float | None = None, where: str = "operating point") -> OperatingPoint:
+                    hinge_moment_nm: float | None = None, where: str = "operating point",
+                    actual_supply_pa: float | None = None) -> OperatingPoint:
     """An OperatingPoint from edge units (deg); InputError for both positions or a non-finite value."""
     if rod_position_m is not None and gimbal_angle_deg is not None:
         raise InputError(f"{where}: expected a rod position or a gimbal angle, got both ({rod_position_m!r} m and "
                          f"{gimbal_angle_deg!r} deg)")
     for name, v in (("rod_position_m", rod_position_m), ("gimbal_angle_deg", gimbal_angle_deg),
-                    ("hinge_moment_nm", hinge_moment_nm)):
+                    ("hinge_moment_nm", hinge_moment_nm), ("actual_supply_pa", actual_supply_pa)):
         if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)):
             raise InputError(f"{where}: expected {name} a finite number, got {v!r}")
+    if actual_supply_pa is not None:
+        params.checked("hydraulics.supply_pressure_pa", float(actual_supply_pa), f"{where} actual supply")
     return OperatingPoint(None if rod_position_m is None else float(rod_position_m),
                           None if gimbal_angle_deg is None else math.radians(gimbal_angle_deg),
-                          float(hinge_moment_nm or 0.0))
+                          float(hinge_moment_nm or 0.0), None if actual_supply_pa is None else float(actual_supply_pa))
 
 
 def read_operating_points(path: str | Path) -> tuple[OperatingCase, ...]:
@@ -90,7 +97,8 @@ def read_operating_points(path: str | Path) -> tuple[OperatingCase, ...]:
         if name in names:
             raise InputError(f"{where}: expected unique names, got {name!r} twice")
         names.add(name)
-        point = operating_point(t.get("rod_position_m"), t.get("gimbal_angle_deg"), t.get("hinge_moment_nm"), where)
+        point = operating_point(t.get("rod_position_m"), t.get("gimbal_angle_deg"), t.get("hinge_moment_nm"), where,
+                                t.get("actual_supply_pa"))
         sets = []
         for key, (param, scale) in POINT_PARAMETERS.items():
             if key in t:

@@ -33,30 +33,36 @@ class Equilibrium:
 
 @dataclass(frozen=True)
 class OperatingPoint:
-    """Where the plant rests, beyond the configuration's loads (thrust and supply pressure are
-    registered parameters and come through the configuration instead).
+    """Where the plant rests, beyond the configuration's loads (thrust and the nominal supply pressure
+    are registered parameters and come through the configuration instead).
 
     rod_position_m: the rod's offset from mid-stroke, m; or gimbal_angle_rad: the gimbal joint's
     angle to rest at, rad (the rod offset that gives it is solved for); not both.  hinge_moment_nm: an
     external moment about the gimbal axis held by the actuator, N m, positive in the gimbal joint's
-    positive sense (an aerodynamic or inertial side load, a duct reaction)."""
+    positive sense (an aerodynamic or inertial side load, a duct reaction).  supply_pa: the supply
+    pressure the valve actually sees, Pa (default: the nominal one), while the controller keeps its
+    nominal scaling -- a sagging supply, unlike a changed nominal supply (hydraulics.supply_pressure_pa),
+    to which the current scaling K_o A_p / K_qi is matched."""
 
     rod_position_m: float | None = None
     gimbal_angle_rad: float | None = None
     hinge_moment_nm: float = 0.0
+    supply_pa: float | None = None
 
     def __post_init__(self):
         if self.rod_position_m is not None and self.gimbal_angle_rad is not None:
             raise ModelError(f"operating point: expected a rod position or a gimbal angle, got both "
                              f"({self.rod_position_m!r} m and {self.gimbal_angle_rad!r} rad)")
-        for name in ("rod_position_m", "gimbal_angle_rad", "hinge_moment_nm"):
+        for name in ("rod_position_m", "gimbal_angle_rad", "hinge_moment_nm", "supply_pa"):
             v = getattr(self, name)
             if v is not None and not np.isfinite(v):
                 raise ModelError(f"operating point: expected a finite {name}, got {v!r}")
+        if self.supply_pa is not None and self.supply_pa <= 0:
+            raise ModelError(f"operating point: expected a supply pressure > 0 Pa, got {self.supply_pa!r}")
 
     @property
     def is_default(self) -> bool:
-        """At mid-stroke with no held load: the plain rest point."""
+        """At mid-stroke with no held load (whatever the supply): the plain rest point of the structure."""
         return self.rod_position_m in (None, 0.0) and self.gimbal_angle_rad is None and self.hinge_moment_nm == 0.0
 
     def describe(self) -> str:
@@ -67,7 +73,8 @@ class OperatingPoint:
             where = f"rod {1e3 * self.rod_position_m:+g} mm"
         else:
             where = "mid-stroke"
-        return where + (f", hinge moment {self.hinge_moment_nm:g} N m" if self.hinge_moment_nm else "")
+        return (where + (f", hinge moment {self.hinge_moment_nm:g} N m" if self.hinge_moment_nm else "")
+                + (f", supply {self.supply_pa / 1e6:g} MPa" if self.supply_pa is not None else ""))
 
 
 def _residual(model, data, x, free, rod_dof, act, qpos0, applied=None):
