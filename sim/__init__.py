@@ -10,19 +10,23 @@ The folders follow the main job's data flow; a layer imports only the layers abo
                   Setup, resolved once; plant constants)
     sizing/       budget (capability, hinge-moment budget, demand, margins) . basis (read off a setup)
     linear/       statespace (StateSpace, poles, zeros, modes) . linearize (MuJoCo + hydraulics at rest)
-                  . loop (the sampled loop closed by the controller's linear response)
+                  . loop (the sampled loop closed by the controller's linear response) . loopgain (the
+                  loop gain from any source) . margins (gain, phase, delay, modulus, disk) . operating
+                  (operating points and the loop at each) . export (state space to .npz / .mat)
     calibration/  design (EngineDesign -> MJCF text) . calibrate (fit the structure to Tables 3 and 4)
     timedomain/   cosim (the co-simulation: force -> mj_step -> hydraulics; recorders) . measures (the
                   run's Envelope, time at each limit, settling, overshoot, sine tracking) . sources .
                   supply . scenarios . tables (the time-series CSV)
     frequency/    response (FrequencyResponse) . tables (CSV, tolerances) . features (extrema,
-                  resonances, bandwidth) . sweep (job -> context -> batches -> channels) . compare
+                  resonances, bandwidth) . sweep (job -> context -> batches -> channels) . compare .
+                  injection (the refined current-injection sweep) . spec (specifications and their
+                  check) . rig (a measured stepped-sine record through the sweep's estimator)
     ident/        ratfit (rational fits) . search (the full factor search) . selection (which extra
                   zeros the data support: F-tests) . identify (paper Sec. 4) . composite (Eq. 29-32)
     output/       run (the run record: run.json's schema) . records (results -> records) . report .
-                  sizing (a run folder's sizing) .
+                  sizing (a run folder's sizing) . margins (margins as table rows) .
                   timeview (what the time plot shows: traces, guides, zoom) . folder (a run folder from
-                  its record) . plots/ (axes, bode, timeplot, identify, sizing, figures) . recording/ (Rerun:
+                  its record) . plots/ (axes, bode, timeplot, identify, sizing, figures, margins, spec) . recording/ (Rerun:
                   stream, series, scene, bode, layout)
     cli/          one module per `gimbal` subcommand; scripts (the figure scripts' command line)
 

@@ -63,6 +63,22 @@ def test_delay_margin_closes_the_phase_margin():
     assert d.phase_margin.omega_rad_s == pytest.approx(m.phase_margin.omega_rad_s, rel=1e-9)
 
 
+def test_the_phase_margin_is_the_angle_to_minus_one_whatever_the_turns():
+    """L = e^{-5 s}/s crosses 0 dB at 1 rad/s with an unwrapped phase of -90 - 286.5 deg: the phase
+    margin is the rotation to -1 from the point itself, 180 + the phase wrapped (163.5 deg), as
+    ct.stability_margins gives it, not 180 + the unwrapped phase (-196.5 deg)."""
+
+    def loop(x):
+        x = np.asarray(x)
+        return np.exp(-5j * x) / (1j * x)
+
+    m = margins(LoopResponse.single(ANALYTIC_GRID, loop(ANALYTIC_GRID), "delayed integrator", evaluate=loop)).loops[0]
+    _, pm, *_ = ct.stability_margins(ct.frd(loop(ANALYTIC_GRID), ANALYTIC_GRID))
+    assert m.phase_margin.omega_rad_s == pytest.approx(1.0, rel=1e-9)
+    assert m.phase_margin.margin == pytest.approx(180.0 - 90.0 - np.degrees(5.0) + 360.0, abs=1e-6)
+    assert m.phase_margin.margin == pytest.approx(pm, abs=1e-3)
+
+
 def test_disk_margin_of_an_integrator_is_two():
     """L = k/s: S - 1/2 = (s - k) / (2 (s + k)) is all-pass of magnitude 1/2, so alpha = 2 exactly
     (the balanced definition; a skewed one would differ), i.e. phase +-90 deg and an unbounded gain."""
@@ -87,6 +103,17 @@ def test_two_loops_break_one_at_a_time():
         assert mm.loop(name).phase_margin.margin == pytest.approx(alone.phase_margin.margin, rel=1e-9)
     # the bound on the grid against the loops' refined maxima: the grid's 0.5 % steps, squared
     assert mm.multiloop_disk_alpha == pytest.approx(min(mm.loop("a").disk_alpha, mm.loop("b").disk_alpha), rel=1e-4)
+
+
+def test_a_coupled_loop_is_broken_with_the_other_closed():
+    """L = [[a, b], [c, d]]: breaking loop 1 with loop 2 closed leaves l_1 = a - b c / (1 + d) (the
+    loop-2 path folded in), and symmetrically for loop 2."""
+    rng = np.random.default_rng(3)
+    g = rng.normal(size=(5, 2, 2)) + 1j * rng.normal(size=(5, 2, 2))
+    a, b, c, d = g[:, 0, 0], g[:, 0, 1], g[:, 1, 0], g[:, 1, 1]
+    got = loop_at_a_time(g)
+    assert np.allclose(got[:, 0], a - b * c / (1 + d), rtol=1e-12)
+    assert np.allclose(got[:, 1], d - b * c / (1 + a), rtol=1e-12)
 
 
 @pytest.fixture(scope="module")

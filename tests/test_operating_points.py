@@ -89,6 +89,22 @@ def _simulated_xp(s, point, u, t):
     return x
 
 
+def test_the_chamber_volumes_follow_the_rod(setup6):
+    """At the rod 50 mm out, the linearization's chamber-pressure rows against the rod velocity are
+    -/+ beta A_p / V(x) with the volumes of HydraulicParams.chamber_volumes at that offset (within
+    1e-6: central differences), and differ from mid-stroke's by more than 5 %."""
+    h = setup6.hydraulics
+    ss = plant_state_space(setup6.plant, h, point=OperatingPoint(rod_position_m=OFFSET_M))
+    mid = plant_state_space(setup6.plant, h)
+    e = setup6.plant.engines[0]
+    vel = setup6.plant.model.nv + e.rod_dof
+    rows = {n: ss.state_names.index(n) for n in ("p_a", "p_b")}
+    v_a, v_b = h.chamber_volumes(OFFSET_M)
+    assert ss.a[rows["p_a"], vel] == pytest.approx(-h.bulk_modulus * h.piston_area / v_a, rel=1e-6)
+    assert ss.a[rows["p_b"], vel] == pytest.approx(h.bulk_modulus * h.piston_area / v_b, rel=1e-6)
+    assert abs(ss.a[rows["p_a"], vel] / mid.a[rows["p_a"], vel] - 1) > 0.05
+
+
 def test_linearization_at_an_operating_point_matches_a_simulation_there(setup6):
     """The rod 50 mm out under a 20 kN m hinge moment: the linear X_p response to a small current sine
     equals the simulation started at that rest point within 1 % of its peak (as at mid-stroke, see

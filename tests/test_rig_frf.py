@@ -30,13 +30,15 @@ def _write_record(path, segments):
 
 
 def test_a_synthetic_record_gives_its_known_ratio(tmp_path):
-    """Sines with a known ratio, an offset and a drift (what the fit's constant and trend absorb):
-    recovered within 1e-9 dB and 1e-7 deg, whatever the segment's start time."""
+    """Sines with a known ratio, an offset and a drift (what the fit's constant and trend absorb) after
+    a start-up transient that has died out before the last 4 periods: recovered within 1e-9 dB and
+    1e-7 deg, whatever the segment's start time (a fit over the whole segment would see the transient)."""
     segs = []
     for omega, gain, lag in ((5.0, 0.8, -0.3), (50.0, 0.1, -2.0)):
         t = 3.0 + np.arange(0, 8.0, 1e-3)
         cmd = 2e-3 * np.sin(omega * t) + 1e-4
-        resp = gain * 2e-3 * np.sin(omega * t + lag) + 5e-5 + 1e-6 * t
+        transient = 1e-3 * np.exp(-(t - 3.0) / 0.1) * np.sin(1.7 * omega * t)  # e^-30 by the window
+        resp = gain * 2e-3 * np.sin(omega * t + lag) + 5e-5 + 1e-6 * t + transient
         segs.append((omega, t, cmd, {"x_l1": resp}))
     _write_record(tmp_path / "r.csv", segs)
     (r,) = record_responses(read_record(tmp_path / "r.csv"))
