@@ -148,8 +148,8 @@ def run(args) -> int:
             measured = measure_loop(job, progress=lambda text: print(text, file=sys.stderr))
             modes = entries[0][1].loops[0].mode_gains
             m = margins(measured.loop, tuple((g.omega_rad_s, g.zeta) for g in modes))
-            entries.append((measured.loop, m, f"injection sweep ({', '.join(map(str, measured.frequencies_per_round))}"
-                                               " frequencies per round)"))
+            rounds = " + ".join(map(str, measured.frequencies_per_round))
+            entries.append((measured.loop, m, f"injection sweep, {rounds} frequencies"))
     result = {"margins": [{"name": what, **m.as_dict()} for _, m, what in entries]}
     if len(entries) > 1 and args.operating_points is not None:
         w = worst([m for _, m, _ in entries], entries[0][0].loops[0])

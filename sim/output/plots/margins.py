@@ -46,13 +46,14 @@ def nichols_figure(entries: list[tuple[LoopResponse, LoopMargins]], title: str, 
             ax.plot([p], [x.amplitude_db], "s", color=c, ms=5)
             ax.plot([p, p], [x.amplitude_db, 0.0], color=c, lw=0.9, ls=":")
             ax.annotate(f"GM {x.margin:.1f} dB\n{x.omega_rad_s:.1f} rad/s", (p, x.amplitude_db), fontsize=6.5,
-                        color=c, xytext=(4, -14), textcoords="offset points")
+                        color=c, xytext=(4 - 62 * k, -14), textcoords="offset points",
+                        ha="left" if k == 0 else "right")  # sources' labels on either side of the -180 deg line
         for x in m.gain_crossings:
             p = _wrap_near(x.phase_deg)
             ax.plot([p], [0.0], "o", color=c, ms=5)
             ax.plot([-180.0, p], [0.0, 0.0], color=c, lw=2.0, alpha=0.5)
             ax.annotate(f"PM {x.margin:.1f} deg\n{x.omega_rad_s:.1f} rad/s", (p, 0.0), fontsize=6.5, color=c,
-                        xytext=(4, 4), textcoords="offset points")
+                        xytext=(4, 4 + 22 * k), textcoords="offset points")
         for g in m.mode_gains:
             ax.plot([_wrap_near(g.phase_deg)], [g.amplitude_db], "^", color=c, ms=5)
     ax.plot([-180.0], [0.0], "P", color="black", ms=8)
@@ -92,14 +93,14 @@ def loop_bode_figure(entries: list[tuple[LoopResponse, LoopMargins]], title: str
             ax_a.plot([x.omega_rad_s], [x.amplitude_db], "s", color=c, ms=4)
             ax_p.plot([x.omega_rad_s], [x.phase_deg], "s", color=c, ms=4)
             ax_a.annotate(f"{x.margin:.1f} dB", (x.omega_rad_s, x.amplitude_db), fontsize=6.5, color=c,
-                          xytext=(3, -10), textcoords="offset points")
+                          xytext=(3, -10 - 9 * k), textcoords="offset points")
         for x in m.gain_crossings:
             level = x.phase_deg - x.margin  # the -180 + 360 k line nearest the curve
             ax_p.plot([x.omega_rad_s] * 2, [x.phase_deg, level], color=c, lw=1.6, alpha=0.6)
             ax_p.plot([x.omega_rad_s], [x.phase_deg], "o", color=c, ms=4)
             ax_a.plot([x.omega_rad_s], [0.0], "o", color=c, ms=4)
             ax_p.annotate(f"{x.margin:.1f} deg", (x.omega_rad_s, x.phase_deg), fontsize=6.5, color=c,
-                          xytext=(3, 4), textcoords="offset points")
+                          xytext=(3, 4 + 9 * k), textcoords="offset points")
         for g in m.mode_gains:
             ax_a.plot([g.omega_rad_s], [g.amplitude_db], "^", color=c, ms=5)
     phases = np.concatenate([_curve(r, loop)[2] for r, _ in entries])
