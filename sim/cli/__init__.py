@@ -18,9 +18,13 @@ def build_parser() -> OneLineParser:
     import engine_gimbal
     from engine_gimbal.sim.cli import (
         calibrate,
+        check,
         compare,
+        export,
+        frf,
         identify,
         linearize,
+        margins,
         parameters,
         report,
         simulate,
@@ -43,6 +47,10 @@ def build_parser() -> OneLineParser:
     report.add_parser(sub)
     parameters.add_parser(sub)
     sizing.add_parser(sub)
+    margins.add_parser(sub, presets)
+    check.add_parser(sub)
+    export.add_parser(sub, presets)
+    frf.add_parser(sub)
     return p
 
 

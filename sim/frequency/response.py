@@ -11,8 +11,10 @@ import numpy as np
 from engine_gimbal.sim.errors import InputError
 
 # simulated: the co-simulation's stepped sines; linearized: the loop balanced at the sweep's amplitude
-# (linear.balance, describing functions); small_signal: the loop linearized at rest (amplitude -> 0)
-SOURCES = ("simulated", "linearized", "small_signal")
+# (linear.balance, describing functions); small_signal: the loop linearized at rest (amplitude -> 0);
+# measured: a rig record through `gimbal frf --timeseries`
+SOURCES = ("simulated", "linearized", "small_signal", "measured")
+SWEEP_SOURCES = SOURCES[:3]  # what a sweep writes for every channel
 
 
 def as_float_array(values, name: str) -> np.ndarray:

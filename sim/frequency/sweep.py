@@ -38,7 +38,7 @@ from engine_gimbal.sim.config import Setting
 from engine_gimbal.sim.errors import InputError, wrap_parameter_errors
 from engine_gimbal.sim.executor import Executor
 from engine_gimbal.sim.frequency.tables import AmplitudeSchedule
-from engine_gimbal.sim.linear.balance import Balance, QuasiLinearLoop, gimbal_sine_fundamental
+from engine_gimbal.sim.linear.balance import Balance, QuasiLinearLoop, gimbal_sine_fundamental, injection_amplitude
 from engine_gimbal.sim.linear.linearize import linear_plant
 from engine_gimbal.sim.linear.loop import closed_loop_poles, linear_channels
 from engine_gimbal.sim.linear.statespace import StateSpace, plant_modes
@@ -218,11 +218,6 @@ def sweep_instances(ctx: SweepContext, trace_omega: float | None = None) -> list
         out += [instance_of(setup, ctx.cycles(float(w)), injection=current_sine(w, i))
                 for w, i in zip(omegas, i_amp)]
     return out
-
-
-def injection_amplitude(arm_m: float, amplitude_rad, current_per_metre: float):
-    """The injection twin's current amplitude (A): what a rod error R sin(theta_a) would ask for."""
-    return arm_m * np.sin(amplitude_rad) * current_per_metre
 
 
 def fit_window(ctx: SweepContext, ts: TimeSeries, omega: float) -> np.ndarray:

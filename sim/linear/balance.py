@@ -48,6 +48,12 @@ def gimbal_sine_fundamental(amplitude_rad: float, arm_m: float) -> float:
     return float(2.0 * arm_m * j1(amplitude_rad))
 
 
+def injection_amplitude(arm_m: float, amplitude_rad, current_per_metre: float):
+    """The current-injection twin's amplitude (A) for a command amplitude (rad of gimbal angle): what a rod
+    error R sin(theta_a) would ask of the controller's proportional path."""
+    return arm_m * np.sin(amplitude_rad) * current_per_metre
+
+
 @dataclass(frozen=True)
 class Amplitudes:
     """First-harmonic amplitudes (peaks) that set the describing functions, SI."""

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from engine_gimbal.sim.errors import InputError
-from engine_gimbal.sim.frequency.response import SOURCES, FrequencyResponse
+from engine_gimbal.sim.frequency.response import SWEEP_SOURCES, FrequencyResponse
 from engine_gimbal.sim.frequency.tables import read_frf_table
 from engine_gimbal.sim.sizing.budget import Capability, EngineFigures, SizingBasis
 from engine_gimbal.sim.timedomain.cosim import TimeSeries
@@ -327,7 +327,7 @@ def _read_sweep_csv(path: Path, record: RunRecord) -> list[FrequencyResponse]:
         raise InputError(f"{path}: expected the sweep format with its amplitude_deg column, got the earlier format "
                          f"without it (written by another version of gimbal)")
     present = {(r.channel, r.source) for r in responses}
-    missing = [f"{ch}/{src}" for ch in record.sweep.channels_valid for src in SOURCES if (ch, src) not in present]
+    missing = [f"{ch}/{src}" for ch in record.sweep.channels_valid for src in SWEEP_SOURCES if (ch, src) not in present]
     if missing:
         raise InputError(f"{path}: expected every channel of {RUN_JSON} simulated, linearized and small_signal, got "
                          f"none for {', '.join(missing)} (a truncated or foreign table)")
