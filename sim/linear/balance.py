@@ -192,7 +192,7 @@ class QuasiLinearLoop:
             gains = self.gains_at(amps, command_gain)
             phasors, _ = self.respond(omega, gains, amps.error_m, x_c, injection_a)
             new = self.amplitudes_of(phasors)
-            change = _change(amps, new)
+            change = amplitude_change(amps, new)
             if change < BALANCE_TOL:
                 amps = new
                 break
@@ -202,7 +202,7 @@ class QuasiLinearLoop:
                 stalled += 1
                 if stalled >= 20 and relax + 1 < len(RELAXATION):
                     relax, stalled, best = relax + 1, 0, change
-            amps = _relaxed(amps, new, RELAXATION[relax])
+            amps = relaxed_step(amps, new, RELAXATION[relax])
         gains = self.gains_at(amps, command_gain)
         phasors, loop = self.respond(omega, gains, amps.error_m, x_c, injection_a)
         return Balance(float(omega), self.amplitudes_of(phasors), gains, phasors, loop, iterations, change < BALANCE_TOL,
@@ -240,14 +240,14 @@ class QuasiLinearLoop:
 _MAGNITUDES = ("command_m", "error_m", "current_a", "spool", "load_pressure_pa", "rod_velocity_m_s", "gimbal_rate_rad_s")
 
 
-def _change(old: Amplitudes, new: Amplitudes) -> float:
+def amplitude_change(old: Amplitudes, new: Amplitudes) -> float:
     """The largest relative change of an amplitude (log ratio), or of the valve's phase (rad)."""
     logs = [abs(np.log(max(getattr(new, k), _FLOOR) / max(getattr(old, k), _FLOOR))) for k in _MAGNITUDES]
     turn = abs(np.angle(np.exp(1j * (new.load_pressure_phase_rad - old.load_pressure_phase_rad))))
     return float(max(max(logs), turn))
 
 
-def _relaxed(old: Amplitudes, new: Amplitudes, step: float) -> Amplitudes:
+def relaxed_step(old: Amplitudes, new: Amplitudes, step: float) -> Amplitudes:
     """A geometric step from old towards new (the phase along the shorter arc)."""
     values = {k: float(np.exp((1.0 - step) * np.log(max(getattr(old, k), _FLOOR))
                               + step * np.log(max(getattr(new, k), _FLOOR)))) for k in _MAGNITUDES}
