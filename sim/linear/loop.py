@@ -108,6 +108,28 @@ def linear_channels(ss: StateSpace, preset: ControllerSpec, current_per_metre: f
             "open_loop_direct": loop}
 
 
+def fixed_gain_channels(ss: StateSpace, preset: ControllerSpec, current_per_metre: float, h: float, omega,
+                        gains, delay: float = 0.0) -> dict:
+    """x_p and x_l1 (complex, shape (len(gains), len(omega))) of the small-signal loop with the PID's
+    proportional gain replaced by each of `gains` (dimensionless, v/e): the single fixed proportional
+    gain a linear model could use for a whole curve.  The PID's response is affine in its proportional
+    gain, so it follows exactly from the responses at K_p and f_K K_p.  ValueError for a preset without
+    a gain band to read that from (no PID, or f_K = 1)."""
+    pid = preset.pid
+    if pid is None or pid.f_k == 1.0:
+        raise ValueError(f"fixed_gain_channels: expected a PID preset with f_K != 1, got preset {preset.name!r}")
+    omega = np.asarray(omega, float)
+    g = discrete_response(ss, h, omega, delay)
+    controller = build_controller(preset, n_instances=1, dt=h)
+    outer, inner = (controller.linear_response(omega, inner_band=b) for b in (False, True))
+    per_gain = (inner.error - outer.error) / ((pid.f_k - 1.0) * pid.k_p)  # d(error response)/d(K_p)
+    gains = np.asarray(gains, float)[:, None]
+    error = outer.error + (gains - pid.k_p) * per_gain
+    k = current_per_metre
+    i_per_xc = k * (error + outer.command) / (1.0 + k * (error * g["x_p"] + outer.load_pressure * g["p_load"]))
+    return {"x_p": g["x_p"] * i_per_xc, "x_l1": g["x_l1"] * i_per_xc}
+
+
 def closed_rod_loop(ss: StateSpace, current_per_metre: float) -> StateSpace:
     """Continuous proportional rod loop i = k (X_c - X_p): input X_c (m), outputs X_p, X_L1."""
     k = current_per_metre
