@@ -10,13 +10,15 @@ The folders follow the main job's data flow; a layer imports only the layers abo
                   Setup, resolved once; plant constants)
     sizing/       budget (capability, hinge-moment budget, demand, margins) . basis (read off a setup)
     linear/       statespace (StateSpace, poles, zeros, modes) . linearize (MuJoCo + hydraulics at rest)
-                  . loop (the sampled loop closed by the controller's linear response)
+                  . loop (the sampled loop closed by the controller's linear response) . balance (the loop
+                  linearized at an amplitude: describing functions, harmonic balance) . limitcycle
     calibration/  design (EngineDesign -> MJCF text) . calibrate (fit the structure to Tables 3 and 4)
     timedomain/   cosim (the co-simulation: force -> mj_step -> hydraulics; recorders) . measures (the
                   run's Envelope, time at each limit, settling, overshoot, sine tracking) . sources .
                   supply . scenarios . tables (the time-series CSV)
-    frequency/    response (FrequencyResponse) . tables (CSV, tolerances) . features (extrema,
-                  resonances, bandwidth) . sweep (job -> context -> batches -> channels) . compare
+    frequency/    response (FrequencyResponse) . tables (CSV, tolerances, amplitude schedules) . features
+                  (extrema, resonances, bandwidth) . sweep (job -> context -> batches -> channels) . compare
+                  . accuracy (linear twins against the simulation; the best fixed gain)
     ident/        ratfit (rational fits) . search (the full factor search) . selection (which extra
                   zeros the data support: F-tests) . identify (paper Sec. 4) . composite (Eq. 29-32)
     output/       run (the run record: run.json's schema) . records (results -> records) . report .
