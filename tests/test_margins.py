@@ -4,6 +4,7 @@ linearized rod loop, and read off a simulated current-injection sweep with a ref
 Data produced here is synthetic (made by the simulator)."""
 
 import importlib
+import json
 
 import numpy as np
 import pytest
@@ -257,7 +258,6 @@ def test_injection_sweep_margins_at_amplitude_match_the_balanced_loop(order, pre
 
 
 def test_cli_margins_prints_and_writes_what_margins_computes(tmp_path, paper_loop):
-    import json
 
     loop, _ = paper_loop
     out = tmp_path / "m"
@@ -272,7 +272,6 @@ def test_cli_margins_prints_and_writes_what_margins_computes(tmp_path, paper_loo
 
 
 def test_cli_margins_worst_case_over_operating_points(tmp_path):
-    import json
 
     points = tmp_path / "points.toml"
     points.write_text('[[point]]\nname = "mid"\n\n[[point]]\nname = "loaded"\nhinge_moment_nm = 30000.0\n'
@@ -290,7 +289,6 @@ def test_cli_margins_worst_case_over_operating_points(tmp_path):
 def test_cli_margins_from_a_loop_gain_table(tmp_path, paper_loop):
     """--data: the loop gain written as a sweep CSV (300 log-spaced points) gives the exact loop's
     margins within 0.05 dB / 0.3 deg (test_data_margins_interpolate_between_points)."""
-    import json
 
     from engine_gimbal.sim.frequency.response import FrequencyResponse
     from engine_gimbal.sim.frequency.tables import write_sweep_csv
@@ -309,6 +307,7 @@ def test_cli_margins_from_a_loop_gain_table(tmp_path, paper_loop):
 
 @pytest.mark.parametrize("args, what", [
     (("--amplitude-deg", "9"), "--amplitude-deg: expected 0 < A <= 8 deg"),
+    (("--data", "x.csv", "--limit-cycles"), "--limit-cycles: expected the linearization"),
     (("--data", "x.csv", "--rod-position-m", "0.01"), "--rod-position-m"),
     (("--source", "simulated"), "--source"),
     (("--rod-position-m", "0.01", "--operating-points", "p.toml"), "--operating-points"),
@@ -316,6 +315,21 @@ def test_cli_margins_from_a_loop_gain_table(tmp_path, paper_loop):
 def test_cli_margins_bad_input(tmp_path, args, what):
     assert_bad_input(gimbal("margins", *args, cwd=tmp_path), what)
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow  # a limit-cycle search: about 2000 harmonic balances, one to three minutes
+def test_cli_margins_reports_the_limit_cycle_of_a_high_gain(tmp_path):
+    """K_p = 3.5 (inside its plausible range): stable at K_p, unstable with f_K K_p inside the e_n band,
+    so the gain band sustains a cycle (tests/test_limitcycle.py checks it against a long simulation at
+    52.9 rad/s, 0.214 mm).  The command line reports that cycle, stable, near the band edge e_n."""
+    r = gimbal("margins", "--controller", "paper", "--set", "control.presets.paper.pid.k_p=3.5", "--limit-cycles",
+               "--json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    found = json.loads(r.stdout)["limit_cycles"][0]["cycles"]
+    stable = [c for c in found if c["stable"]]
+    assert len(stable) == 1
+    assert 45.0 < stable[0]["omega_rad_s"] < 60.0  # the loop's -180 deg crossing at the band's gain
+    assert 0.2e-3 < stable[0]["error_m"] < 0.3e-3  # just outside e_n = 0.2 mm, where the gain has fallen enough
 
 
 def test_measure_loop_refines_inside_its_brackets():

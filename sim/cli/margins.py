@@ -21,6 +21,9 @@ from engine_gimbal.sim.frequency.injection import CHANNEL, loop_from_response, m
 from engine_gimbal.sim.frequency.sweep import SweepJob
 from engine_gimbal.sim.frequency.tables import read_frf_table, select_frf
 from engine_gimbal.sim.io import dumps, save_figure, staged_folder, write_atomic
+from engine_gimbal.sim.linear.balance import QuasiLinearLoop
+from engine_gimbal.sim.linear.limitcycle import limit_cycles
+from engine_gimbal.sim.linear.linearize import linear_plant
 from engine_gimbal.sim.linear.loopgain import amplitude_loop
 from engine_gimbal.sim.linear.margins import margins, worst
 from engine_gimbal.sim.linear.operating import OperatingCase, linear_loop_at, operating_point, read_operating_points
@@ -75,6 +78,10 @@ def add_parser(sub, presets):
                           "omega_rad_s,amplitude_db,phase_deg (default: none)")
     p.add_argument("--source", default=None, metavar="NAME",
                    help="with --data in the sweep format: simulated or linearized (default: simulated when both)")
+    p.add_argument("--limit-cycles", action="store_true",
+                   help="also predict the limit cycles the loop sustains with no command (harmonic balance of the "
+                        "describing functions, linear.limitcycle: frequency, amplitude, stability) at each operating "
+                        "point; a search of some 2000 balances, one to three minutes (default: off)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table (default: off)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help=f"also write {', '.join(FILES)} into this new or empty folder (default: none)")
@@ -107,6 +114,9 @@ def _check_options(args) -> None:
         if given:
             raise InputError(f"{given[0]}: expected only with the linearization (an injection sweep runs at "
                              f"mid-stroke, a table is where it was measured), got it with {what}")
+    if args.data is not None and args.limit_cycles:
+        raise InputError("--limit-cycles: expected the linearization (a model), got it with --data (a table has no "
+                         "describing functions)")
     if args.data is not None and args.amplitude_deg is not None:
         raise InputError("--amplitude-deg: a table was measured at its own amplitude; expected no --amplitude-deg "
                          "with --data")
@@ -125,6 +135,7 @@ def run(args) -> int:
         return ExitCode.OK
     out = None if args.out is None else run_folder(args.out, "margins")
     entries = []  # (LoopResponse, Margins, what)
+    cycles = []  # (what, tuple[LimitCycle, ...]) per operating case, with --limit-cycles
     if args.data is not None:
         table = read_frf_table(args.data)
         sources = [t.source for t in table if t.channel == CHANNEL]
@@ -143,6 +154,10 @@ def run(args) -> int:
                 entries.append((loop, margins(loop, lin.modes), case.name))
             else:
                 entries.append((lin.loop, margins(lin.loop, lin.modes), case.name))
+            if args.limit_cycles:
+                print(f"limit cycles at {case.name}: searching", file=sys.stderr)
+                quasi = QuasiLinearLoop(lin.setup, linear_plant(lin.setup.plant, lin.setup.hydraulics, point=case.point))
+                cycles.append((case.name, limit_cycles(quasi)))
         if args.measure:
             amp = MEASURE_AMPLITUDE_DEG if args.amplitude_deg is None else args.amplitude_deg
             job = SweepJob(model, config, args.controller, amplitude_deg=amp, sets=sets)
@@ -152,10 +167,12 @@ def run(args) -> int:
             rounds = " + ".join(map(str, measured.frequencies_per_round))
             entries.append((measured.loop, m, f"injection sweep, {rounds} frequencies"))
     result = {"margins": [{"name": what, **m.as_dict()} for _, m, what in entries]}
+    if args.limit_cycles:
+        result["limit_cycles"] = [{"name": what, "cycles": [c.as_dict() for c in found]} for what, found in cycles]
     if len(entries) > 1 and args.operating_points is not None:
         w = worst([m for _, m, _ in entries], entries[0][0].loops[0])
         result["worst"] = {k: None if v is None else {"value": v[0], "point": entries[v[1]][2]} for k, v in w.items()}
-    text = dumps(result) if args.json else _table(entries, result.get("worst"))
+    text = dumps(result) if args.json else _table(entries, result.get("worst")) + _cycles_table(cycles)
     if out is not None:
         title = f"{Path(entries[0][1].source).name}" if args.data is not None else _title(args, entries)
         with staged_folder(out) as stage:
@@ -167,6 +184,18 @@ def run(args) -> int:
     if out is not None:
         print(f"wrote {out}/{', '.join(FILES)}")
     return ExitCode.OK
+
+
+def _cycles_table(cycles) -> str:
+    """The limit-cycle predictions as text: one line per cycle, or a line saying none is predicted."""
+    parts = []
+    for what, found in cycles:
+        parts.append(f"limit cycles with no command, {what} (describing functions, first harmonic)\n")
+        rows = [(f"cycle {k}", f"{c.omega_rad_s:.2f} rad/s",
+                 f"error amplitude {1e3 * c.error_m:.4f} mm, {'stable' if c.stable else 'unstable'}")
+                for k, c in enumerate(found, 1)]
+        parts.append(format_rows(rows) if rows else "  none predicted\n")
+    return "".join(parts)
 
 
 def _title(args, entries) -> str:
