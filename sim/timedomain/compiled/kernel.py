@@ -71,7 +71,7 @@ def waveform(t, p, at):
     return rod_command(value, p[at + 3]) if p[at + 3] > 0.0 else value
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def supply_at(t, p):
     """The instance's supply pressure at t (Pa): supply.ConstantSupply or supply.SupplyChange."""
     if p[L.SUP_KIND] == L.CONSTANT_SUPPLY:
@@ -141,7 +141,7 @@ def controller(x_c, x_p, p_load, p_s, p, h, nsos, sos, state, li_row, lf_row, si
     return v
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def spool_step(spool, rate, command, p, at):
     """hydraulics.SpoolIntegrator.step with the six coefficients at p[at:]."""
     if p[L.SPOOL_ORDER] == 1.0:
@@ -149,7 +149,7 @@ def spool_step(spool, rate, command, p, at):
     return spool_second_order(spool, rate, command, p[at], p[at + 1], p[at + 2], p[at + 3], p[at + 4], p[at + 5])
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def hydraulic_step(lf_row, p, current, after, split, x, v, p_s, dt):
     """hydraulics.Stepper.advance on one lane's state (in place): exact spool update (split at the delay's
     switching instant), explicit-Euler pressures with the cavitation floor."""
@@ -214,7 +214,7 @@ def cycle_start(j, t, lane, li, lf, ss, ring, P, SOS, NSOS, qpos, qvel, xmat, re
         srec[srow0[i] + cyc * substeps, L.S_CURRENT] = lf_row[L.CURRENT]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def drive(j, lane, li, lf, P, qvel, ctrl, qfrc, damping):
     """Rod force and seal friction, bearing friction: what MuJoCo integrates over the next step."""
     p, lf_row = P[li[j, L.INST]], lf[j]
@@ -232,7 +232,7 @@ def drive(j, lane, li, lf, P, qvel, ctrl, qfrc, damping):
         damping[gv] = p[L.GIMBAL_DAMPING] + cg
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def after_step(j, s, t0, lane, li, lf, P, qpos, qvel, srec, srow0, dt, substeps):
     """The hydraulic step of lane j after physics step s of the cycle starting at t0."""
     i = li[j, L.INST]
