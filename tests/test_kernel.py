@@ -8,11 +8,15 @@ moves one operation shows here.
 """
 
 import dataclasses
+import os
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_runner import REPO
 from sims import H, proportional
 
 from engine_gimbal.control import InverseModelParams, select_preset
@@ -244,8 +248,6 @@ def test_the_command_line_does_not_import_numba():
 def test_the_cache_is_keyed_on_every_source_it_compiles(monkeypatch):
     """The compile cache's folder changes with the text of any module whose equations the kernel
     compiles (numba itself would only notice the kernel's own file) and never lies in the package."""
-    from pathlib import Path
-
     from engine_gimbal.sim.timedomain.compiled import jit
 
     names = {p.name for p in jit.kernel_sources()}
@@ -257,6 +259,86 @@ def test_the_cache_is_keyed_on_every_source_it_compiles(monkeypatch):
     assert jit.source_key() != key
     package = Path(jit.__file__).resolve().parents[3]
     assert not jit.CACHE_FOLDER.resolve().is_relative_to(package)
+
+
+PACKAGE_DIRS = {"engine_gimbal": "engine_gimbal", "engine_gimbal/hydraulics": "hydraulics",
+                "engine_gimbal/control": "control", "engine_gimbal/sim": "sim", "engine_gimbal/models": "models",
+                "engine_gimbal/configs": "configs"}  # pyproject's [tool.setuptools.package-dir]: installed layout
+COLD_RUN = """
+import os
+import engine_gimbal
+assert engine_gimbal.__file__.startswith(os.environ["EXPECTED_PACKAGE"]), engine_gimbal.__file__
+from engine_gimbal.sim.plant.setup import load_setup
+from engine_gimbal.sim.timedomain.batch import instance_of, run_instances
+from engine_gimbal.sim.timedomain.compiled import jit, kernel
+run_instances([instance_of(load_setup(), 5)], 1e-3, "compiled", workers=1)
+try:
+    open(engine_gimbal.__file__ + ".probe", "w").close()
+    writable = True
+except OSError:
+    writable = False
+s = kernel.advance.stats
+print(engine_gimbal.__file__, jit.CACHE_FOLDER, writable, sum(s.cache_hits.values()), sum(s.cache_misses.values()))
+"""
+
+
+def _installed_copy(site: Path) -> Path:
+    """The package as pip installs it (no bytecode), under `site`; returns its folder."""
+    for target, source in PACKAGE_DIRS.items():
+        shutil.copytree(REPO / source, site / target, dirs_exist_ok=True,
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    return site / "engine_gimbal"
+
+
+def _tree(folder: Path) -> dict:
+    return {p: p.stat().st_mtime_ns for p in folder.rglob("*")}
+
+
+def _read_only(folder: Path, writable: bool) -> None:
+    for p in [folder, *folder.rglob("*")]:
+        p.chmod((0o755 if p.is_dir() else 0o644) if writable else (0o555 if p.is_dir() else 0o444))
+
+
+def _read_only_mount_works() -> bool:
+    """root ignores file modes: then the copy is also bind-mounted read-only in a private mount namespace
+    (util-linux unshare), if this machine allows it."""
+    if os.geteuid() != 0 or shutil.which("unshare") is None:
+        return False
+    return subprocess.run(["unshare", "-m", "true"], capture_output=True, check=False).returncode == 0
+
+
+@pytest.mark.slow  # a cold compile of the whole kernel in a fresh process (seconds), then a warm start
+def test_the_cache_goes_to_the_user_cache_folder_when_the_package_is_read_only(tmp_path):
+    """The package installed read-only (a copy in the installed layout, its modes read-only and, for root,
+    a read-only bind mount): a compiled batch compiles into $XDG_CACHE_HOME/engine-gimbal/numba-<key>,
+    writes nothing into the package, and the next process loads that cache instead of compiling."""
+    site, cache = tmp_path / "site", tmp_path / "cache"
+    package = _installed_copy(site)
+    before = _tree(site)
+    env = {k: v for k, v in os.environ.items() if k not in ("GIMBAL_CACHE_DIR", "NUMBA_CACHE_DIR")}
+    env.update(PYTHONPATH=str(site), XDG_CACHE_HOME=str(cache), PYTHONDONTWRITEBYTECODE="1",
+               EXPECTED_PACKAGE=str(package))
+    mount = _read_only_mount_works()
+    cmd = [sys.executable, "-c", COLD_RUN]
+    if mount:
+        cmd = ["unshare", "-m", "sh", "-c", 'mount --bind -o ro "$0" "$0" && exec "$@"', str(site), *cmd]
+    _read_only(site, writable=False)
+    try:
+        runs = [subprocess.run(cmd, env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300, check=False)
+                for _ in range(2)]
+    finally:
+        _read_only(site, writable=True)
+    for r in runs:
+        assert r.returncode == 0, r.stderr
+    (first, second) = (r.stdout.split() for r in runs)
+    assert Path(first[1]).resolve().is_relative_to((cache / "engine-gimbal").resolve()), first
+    assert first[1] == second[1]
+    if mount or os.geteuid() != 0:
+        assert first[2] == "False", "the package copy should have been read-only"
+    assert (int(first[3]), int(first[4])) == (0, 1), "a fresh cache compiles the kernel once"
+    assert (int(second[3]), int(second[4])) == (1, 0), "the second process loads the kernel from the cache"
+    assert any(Path(first[1]).rglob("*.nbc")), "numba's cache files are in the user cache folder"
+    assert _tree(site) == before, "nothing written into the installed package"
 
 
 def test_a_python_callable_source_is_for_the_reference_engine():
