@@ -93,6 +93,7 @@ class Peer:
         times = step_times(0, cycles, h)
         out = {k: np.empty(cycles) for k in ("x_c", "x_p", "x_l1")}
         limiter.reset()
+        self.calls, self.evaluations = 0, 0
         for k, t in enumerate(times):
             x_p = self.x_p0 + y[self.rod]
             x_c = limiter.step(command(t))
@@ -102,6 +103,7 @@ class Peer:
             if not sol.success:
                 raise SystemExit(f"bench_peer: solve_ivp failed at t = {t:.3f} s: {sol.message}")
             y = sol.y[:, -1]
+            self.calls, self.evaluations = self.calls + 1, self.evaluations + sol.nfev
         out["time"] = times
         return out
 
@@ -126,8 +128,10 @@ def main(argv=None) -> None:
 
     t0 = time.perf_counter()
     got = {"x_p": [], "x_l1": []}
+    calls = evaluations = 0
     for w, inst in zip(ctx.frequencies, instances):
         s = peer.run(inst.command, inst.cycles, h, CommandLimiter(limits.stroke_limit, limits.rate_limit, h), gain)
+        calls, evaluations = calls + peer.calls, evaluations + peer.evaluations
         sel = fit_window(ctx, _Times(s["time"]), float(w))
         x_c = sine_fit(s["time"][sel], s["x_c"][sel], w)
         for ch in got:
@@ -147,7 +151,8 @@ def main(argv=None) -> None:
     print(f"{kind} {PRESET} sweep: {len(freqs)} frequencies, {simulated:.1f} s simulated, "
           f"{ours_1.instance_steps} instance-steps")
     print(f"scipy peer (solve_ivp RK23 rtol {RTOL:g}, one call per {1e3 * h:g} ms, 11 states, 1 process): "
-          f"{peer_wall:.2f} s, {peer_wall / simulated:.3f} s per simulated second")
+          f"{peer_wall:.2f} s, {peer_wall / simulated:.3f} s per simulated second, {evaluations / calls:.1f} "
+          f"right-hand sides per call")
     for ch in got:
         ratio = np.array(got[ch]) / ours_1.responses[ch]
         print(f"peer vs project, {ch}/x_c: max |gain difference| {np.max(np.abs(20 * np.log10(np.abs(ratio)))):.3f} dB, "
