@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cli_runner import REPO
+from oracle import TABLE4
 from sims import H, proportional
 
 from engine_gimbal.control import InverseModelParams, select_preset
@@ -89,10 +90,10 @@ def test_a_short_sweep_of_every_preset_is_bit_identical(preset):
 
 
 def _inverse_model_preset(setup):
-    """paper with Eq. 26's inverse-model feedforward (several sections) and the notch on the error."""
+    """paper with Eq. 26's inverse-model feedforward (several sections: Table 4's composite poles and its
+    first two structural poles) and the notch on the error."""
     spec = select_preset(setup.config.control, "paper")
-    ff = InverseModelParams(20.0, 180.0, ((67.0, 0.055), (85.0, 0.15), (145.0, 0.1)), ((70.0, 0.05), (100.0, 0.14)),
-                            1500.0)
+    ff = InverseModelParams(20.0, 180.0, tuple(TABLE4["composite_poles"]), tuple(TABLE4["structural_poles"][:2]), 1500.0)
     return dataclasses.replace(spec, name="inverse", feedforward=ff, notch_placement="error")
 
 
