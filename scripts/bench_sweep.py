@@ -16,7 +16,7 @@ Prints, from one run on this machine (issue 17, item 7):
 Every time is the median of --repeat runs (default 3); the machine's load average is printed before
 and after, since the figures mean little on a busy machine.
 Usage: python scripts/bench_sweep.py [--quick] [--repeat N] (--quick: 10, 60 and 160 rad/s, one repeat,
-no cold compile: a few seconds, for CI).
+the planned lanes only, the reference path on 1 worker only, no cold compile: seconds, for CI).
 """
 
 from __future__ import annotations
@@ -121,7 +121,7 @@ def main(argv=None) -> None:
 
     planned = best_lanes([i.cycles for i in insts])[0]
     scan = {lanes: median_time(lambda lanes=lanes: run_compiled(insts, h, lanes=lanes), repeat)
-            for lanes in sorted({planned, *(x for x in LANES_TRIED if x <= n)})}
+            for lanes in sorted({planned, *(x for x in LANES_TRIED if x <= n and not args.quick)})}
     best = min(scan, key=scan.get)
     batch_all = median_time(lambda: run_instances(insts, h, "compiled", workers=cores), repeat)
     print("the batch alone on 1 worker, by lanes: " + ", ".join(f"{k}: {v:.2f} s" + (" (planned)" if k == planned else "")
@@ -132,9 +132,13 @@ def main(argv=None) -> None:
           f"{scan[best] / batch_all:.2f} (goal >= 1.8)")
 
     ref_1 = median_time(sweep(1, "reference"), 1)
-    ref_all = median_time(sweep(cores, "reference"), 1)
-    print(f"reference path (numpy loop): {ref_1:.2f} s on 1 worker, {ref_all:.2f} s on {cores} (processes); compiled "
-          f"is {ref_1 / wall_1:.1f}x faster on 1 worker, {ref_all / wall_all:.1f}x on {cores}")
+    if args.quick:
+        print(f"reference path (numpy loop): {ref_1:.2f} s on 1 worker; compiled is {ref_1 / wall_1:.1f}x faster "
+              f"(on {cores} worker processes: not measured with --quick)")
+    else:
+        ref_all = median_time(sweep(cores, "reference"), 1)
+        print(f"reference path (numpy loop): {ref_1:.2f} s on 1 worker, {ref_all:.2f} s on {cores} (processes); "
+              f"compiled is {ref_1 / wall_1:.1f}x faster on 1 worker, {ref_all / wall_all:.1f}x on {cores}")
 
     longest = max(insts, key=lambda i: i.cycles)
     engine_steps = longest.cycles * round(h / ctx.setup.plant.model.opt.timestep)
