@@ -20,8 +20,10 @@ ALLOWED = {
     "calibration": {SHARED, "plant", "linear"},
     "frequency": {SHARED, "plant", "linear", "timedomain", "sizing"},
     "ident": {SHARED, "frequency"},
-    "output": {SHARED, "plant", "linear", "timedomain", "frequency", "ident", "sizing"},
-    "cli": {SHARED, "plant", "linear", "calibration", "timedomain", "frequency", "ident", "output", "sizing"},
+    # model updating: the setup with free values, its balanced loop and its simulated sweeps
+    "fit": {SHARED, "plant", "linear", "timedomain", "frequency"},
+    "output": {SHARED, "plant", "linear", "timedomain", "frequency", "ident", "sizing", "fit"},
+    "cli": {SHARED, "plant", "linear", "calibration", "timedomain", "frequency", "ident", "output", "sizing", "fit"},
 }
 LEAVES = {"control": "control", "hydraulics": "hydraulics"}  # folder -> package; neither imports sim or the other
 

@@ -21,6 +21,7 @@ def build_parser() -> OneLineParser:
         check,
         compare,
         export,
+        fit,
         frf,
         identify,
         linearize,
@@ -51,6 +52,7 @@ def build_parser() -> OneLineParser:
     check.add_parser(sub)
     export.add_parser(sub, presets)
     frf.add_parser(sub)
+    fit.add_parser(sub, presets)
     return p
 
 
