@@ -196,6 +196,36 @@ def test_bad_input_from_a_real_process(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+FIT_TABLE = "omega_rad_s,amplitude_db,phase_deg\n10,-0.1,-25\n40,-1.3,-110\n100,-22,-240\n"  # 3 frequencies
+FIT_FREE = "hydraulics.bulk_modulus_pa,hydraulics.spool_bandwidth_rad_s"
+
+
+@pytest.mark.parametrize("args, what", [
+    (("--free", "hydraulics.bulk_modulus"), ("expected a registered name", "did you mean hydraulics.bulk_modulus_pa")),
+    (("--free", FIT_FREE + ",control.delay_s"), ("3 free parameters need at least 4 fit frequencies", "got 3")),
+    (("--free", FIT_FREE, "--holdout", "40"), ("need at least 3 fit frequencies", "got 2 (3 measured, 1 held out)")),
+    (("--free", "hydraulics.bulk_modulus_pa=1e8:2e9"), ("inside its plausible range 4e+08 .. 1.8e+09",)),
+    (("--free", "control.delay_s", "--holdout", "50"), ("--holdout: expected frequencies of the data",)),
+    (("--free", "control.delay_s", "--noise-db", "0.3"), ("--noise-db and --noise-deg: expected both",)),
+    (("--free", "hydraulics.spool_order"), ("integer parameter",)),
+])
+def test_fit_bad_input(tmp_path, args, what):
+    """gimbal fit refuses, before any work: an unknown name, too few fit frequencies for the free
+    parameters (also after the held-out ones), a bound outside the plausible range, a held-out frequency
+    the data do not have, half a noise level, an integer parameter; nothing is written."""
+    table = tmp_path / "rig.csv"
+    table.write_text(FIT_TABLE)
+    out = tmp_path / "fit"
+    assert_bad_input(gimbal("fit", "--measured", table, "--amplitude-deg", "0.1", "--out", out, *args), *what)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rig.csv"]
+
+
+def test_fit_needs_the_amplitude_of_a_plain_table(tmp_path):
+    table = tmp_path / "rig.csv"
+    table.write_text(FIT_TABLE)
+    assert_bad_input(gimbal("fit", "--measured", table, "--free", "control.delay_s"), "expected --amplitude-deg")
+
+
 # One bad-input case for every subcommand (a new subcommand without one fails the coverage test)
 EVERY_SUBCOMMAND = {
     "linearize": (("linearize", "--model", "missing.xml"), "no such file"),
@@ -211,6 +241,7 @@ EVERY_SUBCOMMAND = {
     "check": (("check", "--spec", "missing.toml", "missing-run-folder"), "missing.toml"),
     "export": (("export", "--rod-position-m", "5"), "stroke"),
     "frf": (("frf", "--timeseries", "missing.csv"), "missing.csv"),
+    "fit": (("fit", "--measured", "missing.csv", "--free", "control.delay_s"), "missing.csv"),
 }
 
 

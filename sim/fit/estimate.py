@@ -20,8 +20,8 @@ Jacobian is a forward difference of STEP scales (backwards at the upper bound).
    switches at sampled instants, so the response is smooth only down to a small scale).  The point
    reported is the last one simulated, with its residuals and its Jacobian.
 
-The covariance of the estimate is (J' J)^-1 of the weighted residuals at that point (pseudo-inverse when
-J is singular); standard errors are its diagonal's roots, correlations it over their outer product.  Two
+The covariance of the estimate is (J' J)^-1 of the weighted residuals at that point (when J is singular:
+infinite standard errors, and the correlations of its pseudo-inverse); standard errors are its diagonal's roots, correlations it over their outer product.  Two
 parameters are not separately identifiable when |correlation| > CORRELATION_LIMIT; a combination of
 several is poorly determined when the condition number of the Jacobian with unit-norm columns exceeds
 CONDITION_LIMIT (Belsley, Kuh and Welsch's strong-collinearity index, Regression Diagnostics, 1980).
@@ -48,6 +48,7 @@ RESOLUTION_SIGMA = 0.25  # a step this small (standard errors) that does not low
 LINEAR_MAX_EVALUATIONS = 40  # trust-region evaluations of the balanced loop at most
 CORRELATION_LIMIT = 0.95
 CONDITION_LIMIT = 30.0
+SINGULAR_CONDITION = 1e7  # a scaled Jacobian this ill-conditioned is singular (J' J at 1e14, near double precision)
 NATURAL_NOISE_DEG = float(np.degrees(np.log(10.0) / 20.0))  # 1 dB is 0.1151 Np; the same in radians, 6.60 deg
 
 
@@ -135,11 +136,14 @@ class FitResult:
 
     @property
     def sigma(self) -> np.ndarray:
+        """Standard errors (SI); infinite when the Jacobian is singular."""
+        if singular(self.final.jacobian):
+            return np.full(len(self.free), np.inf)
         return np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
 
     @property
     def correlation(self) -> np.ndarray:
-        s = self.sigma
+        s = np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
         with np.errstate(invalid="ignore", divide="ignore"):
             c = self.covariance / np.outer(s, s)
         return np.clip(np.where(np.isfinite(c), c, 0.0), -1.0, 1.0)
@@ -173,9 +177,16 @@ def collinearity(jacobian: np.ndarray) -> float:
     return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
 
 
+def singular(jacobian: np.ndarray) -> bool:
+    """The data do not see some combination of the free values at all (to working precision)."""
+    return collinearity(jacobian) > SINGULAR_CONDITION
+
+
 def covariance_of(jacobian: np.ndarray) -> np.ndarray:
-    """(J' J)^-1 of weighted residuals (pseudo-inverse when singular)."""
-    return np.linalg.pinv(jacobian.T @ jacobian, rcond=1e-12, hermitian=True)
+    """(J' J)^-1 of weighted residuals; its pseudo-inverse when J is singular (then only its correlations
+    mean anything: the standard errors are infinite, see FitResult.sigma)."""
+    jtj = jacobian.T @ jacobian
+    return np.linalg.pinv(jtj, hermitian=True) if singular(jacobian) else np.linalg.inv(jtj)
 
 
 class _Problem:

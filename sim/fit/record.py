@@ -55,6 +55,11 @@ def _floats(a) -> list:
     return [float(v) for v in np.asarray(a).ravel()]
 
 
+def _finite(x) -> float | None:
+    """A number for JSON: None where it is not finite (an infinite standard error)."""
+    return float(x) if np.isfinite(x) else None
+
+
 def fit_record(result: FitResult, run: dict) -> dict:
     """fit.json: `run` (what was run: data file, model, config, preset, options), the free parameters
     with both stages' values, the standard errors, correlations, condition number, noise, residuals,
@@ -74,11 +79,11 @@ def fit_record(result: FitResult, run: dict) -> dict:
                  "frequencies": int(len(result.data.omega_rad_s)), "fitted": int(result.data.fitted.sum()),
                  "held_out": int(result.data.holdout.sum())},
         "parameters": [{"name": f.name, "unit": f.unit, "start": f.start, "lower": f.lower, "upper": f.upper,
-                        "bounds_from": f.bounds_from, "linearized": float(lv), "fitted": float(v), "sigma": float(s),
-                        "relative_sigma": float(s / abs(v)) if v else None}
+                        "bounds_from": f.bounds_from, "linearized": float(lv), "fitted": float(v), "sigma": _finite(s),
+                        "relative_sigma": _finite(s / abs(v)) if v else None}
                        for f, lv, v, s in zip(result.free, linear.point, final.point, result.sigma)],
         "correlation": [_floats(row) for row in result.correlation],
-        "condition_number": result.condition,
+        "condition_number": _finite(result.condition),
         "limits": {"correlation": CORRELATION_LIMIT, "condition_number": CONDITION_LIMIT},
         "noise": final.noise.as_dict(),
         "stages": [{"name": s.name, "iterations": s.iterations, "model_evaluations": s.evaluations,
