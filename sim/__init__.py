@@ -23,7 +23,10 @@ The folders follow the main job's data flow; a layer imports only the layers abo
                   check) . rig (a measured stepped-sine record through the sweep's estimator)
     ident/        ratfit (rational fits) . search (the full factor search) . selection (which extra
                   zeros the data support: F-tests) . identify (paper Sec. 4) . composite (Eq. 29-32)
-    output/       run (the run record: run.json's schema) . records (results -> records) . report .
+    fit/          free (free parameters and bounds) . data (the measured response, held-out frequencies) .
+                  model (the setup with free values: balanced loop, simulated sweeps) . estimate (weighted
+                  least squares, standard errors, identifiability) . record . overlay . roundtrip
+    output/       run (the run record: run.json's schema) . records (results -> records) . report . fit .
                   sizing (a run folder's sizing) . margins (margins as table rows) .
                   timeview (what the time plot shows: traces, guides, zoom) . folder (a run folder from
                   its record) . plots/ (axes, bode, timeplot, identify, sizing, figures, margins, spec) . recording/ (Rerun:

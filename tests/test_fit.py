@@ -336,7 +336,17 @@ def test_bulk_modulus_and_dead_volume_are_not_separately_identifiable(tmp_path):
     write_sweep_csv(csv, [FrequencyResponse.from_complex(np.array(grid), noisy(cosimulated(family, family.start),
                                                                                  NOISE, 1), "x_l1", "measured", 0.1)])
     r = gimbal("fit", "--measured", csv, "--free", free, "--out", tmp_path / "fit")
-    assert r.returncode in (0, 1), r.stderr
+    assert r.returncode == 0, r.stderr
     warned = [ln for ln in r.stderr.splitlines() if ln.startswith("warning:")]
     assert any("hydraulics.bulk_modulus_pa and model.custom.hydraulics_dead_volume_m3 are not separately identifiable"
                in ln for ln in warned), r.stderr
+
+
+def test_every_point_of_a_fit_shares_the_settling_time_it_is_given():
+    """A settling rule re-applied at each point would move the measuring window by whole samples as the
+    poles move, so the simulated response would jump between a point and its difference points."""
+    family = _family((20.0, 80.0))
+    own = family.context(family.start)
+    shared = family.context(family.start * np.array([0.8, 0.85, 1.0]) + np.array([0, 0, 6e-4]), own.settle_s + 0.25)
+    assert shared.settle_s == own.settle_s + 0.25
+    assert shared.cycles(20.0) > own.cycles(20.0)
