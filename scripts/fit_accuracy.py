@@ -8,8 +8,9 @@ estimates the noise from its residuals.  Prints per parameter the mean and rms o
 (estimate - truth) / sigma and the mean sigma / value; then the nominal case (data at the model's own
 values, seeds 100-104, every fifth frequency held out): the rms normalized error over the parameters,
 the fit residual and the held-out prediction error over the noise.
-Run: python scripts/fit_accuracy.py [--quick]  (--quick: 12 frequencies, one seed of each case, for CI;
-its numbers are not the README's)
+Run: python scripts/fit_accuracy.py [--quick] [--given-noise]  (--quick: 12 frequencies, one seed of each
+case, for CI; its numbers are not the README's.  --given-noise: the fit is told the 0.3 dB / 2 deg instead
+of estimating them)
 """
 
 from __future__ import annotations
@@ -53,15 +54,17 @@ def perturbed(family: ModelFamily) -> np.ndarray:
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="12 frequencies, one seed per case (CI; not the README's)")
-    quick = p.parse_args(argv).quick
+    p.add_argument("--given-noise", action="store_true", help="tell the fit the noise level instead of estimating it")
+    args = p.parse_args(argv)
+    quick, given = args.quick, (NOISE if args.given_noise else None)
     t0 = time.perf_counter()
     family = family_of(quick)
     say = (lambda text: print(f"  {text}", file=sys.stderr))
     seeds = SEEDS[:1] if quick else SEEDS
-    trip = round_trip(family, perturbed(family), NOISE, seeds, report=say)
+    trip = round_trip(family, perturbed(family), NOISE, seeds, given=given, report=say)
     what = "quick (coarse) settings, " if quick else ""
     print(f"round trip ({what}{len(family.omega_rad_s)} frequencies, {len(seeds)} seeds, bulk modulus -20 %, spool "
-          f"bandwidth -15 %, delay 0.6 ms, noise 0.3 dB / 2 deg, estimated):")
+          f"bandwidth -15 %, delay 0.6 ms, noise 0.3 dB / 2 deg, {'given' if given else 'estimated'}):")
     print("| parameter | truth | mean (est - truth) / sigma | rms | mean sigma / value |")
     print("|---|---|---|---|---|")
     for f, t, m, r, s in zip(family.free, trip.truth, trip.mean, trip.rms, trip.relative_sigma):
@@ -72,7 +75,7 @@ def main(argv=None):
     omega = np.array(family.omega_rad_s)
     held = (np.arange(len(omega)) % HOLDOUT_EVERY) == 2
     nominal_seeds = NOMINAL_SEEDS[:1] if quick else NOMINAL_SEEDS
-    nominal = round_trip(family, family.start, NOISE, nominal_seeds, holdout=held, report=say)
+    nominal = round_trip(family, family.start, NOISE, nominal_seeds, holdout=held, given=given, report=say)
     print(f"nominal ({int(held.sum())} of {len(omega)} frequencies held out):")
     print("| seed | rms (est - truth) / sigma over the parameters | fit residual rms, dB / deg | held-out rms over "
           "the noise (0.3 dB / 2 deg) |")
@@ -81,7 +84,7 @@ def main(argv=None):
         db, deg = r.rms(held=False)
         hd, hp = r.rms(held=True)
         print(f"| {seed} | {np.sqrt(np.mean(z**2)):.2f} | {db:.3f} / {deg:.2f} | {hd / NOISE.amplitude_db:.2f} / "
-              f"{hp / NOISE.phase_deg:.2f} (estimated noise: {held_out_ratios(r)[0]:.2f} / {held_out_ratios(r)[1]:.2f}) |")
+              f"{hp / NOISE.phase_deg:.2f} (over the fit's noise level: {held_out_ratios(r)[0]:.2f} / {held_out_ratios(r)[1]:.2f}) |")
     print(f"({time.perf_counter() - t0:.0f} s)")
 
 

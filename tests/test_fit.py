@@ -282,7 +282,7 @@ def test_nominal_round_trip_through_the_command_line(tmp_path):
     data = noisy(cosimulated(family, family.start), NOISE, 7)
     csv = tmp_path / "rig.csv"
     write_sweep_csv(csv, [FrequencyResponse.from_complex(np.array(GRID), data, "x_l1", "measured", 0.1)])
-    holdout = ",".join(repr(w) for w in np.array(GRID)[HELD])
+    holdout = ",".join(repr(float(w)) for w in np.array(GRID)[HELD])
     r = gimbal("fit", "--measured", csv, "--free", FREE, "--holdout", holdout, "--out", tmp_path / "fit")
     assert r.returncode == 0, r.stderr
     record = json.loads((tmp_path / "fit" / "fit.json").read_text())
