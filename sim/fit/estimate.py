@@ -9,7 +9,11 @@ degrees of freedom, n - p/2).  Before any estimate the two are weighted alike in
 and radians: 1 dB against 6.6 deg).  Held-out frequencies are in every evaluation but in no residual.
 
 Coordinates: every free parameter is stepped in units of its scale (fit.free.FreeParameter.scale); the
-Jacobian is a forward difference of STEP scales (backwards at the upper bound).
+Jacobian is a forward difference (backwards at the upper bound) of STEP scales on the balanced loop, and
+of DIFFERENCE_SIGMA standard errors of the linear stage's estimate on the simulated sweeps: a step far
+below the uncertainty would measure the simulated response's fine-scale roughness (the gain band's
+sampled switching, see below) instead of its slope -- 1 % of the delay's scale is 2 us, 0.03 of its
+standard error at 2 deg of phase noise.
 
 1. Linearized: scipy's trust-region reflective least squares inside the bounds on the balanced loop.
 2. Simulated: Gauss-Newton from there, each iteration one batch of the compiled kernel holding the point
@@ -40,7 +44,9 @@ from engine_gimbal.sim.fit.data import FitData
 from engine_gimbal.sim.fit.free import FreeParameter
 from engine_gimbal.sim.fit.model import ModelFamily
 
-STEP = 0.01  # forward-difference step, in scales (1 % of a value's typical size)
+STEP = 0.01  # forward-difference step of the balanced loop, in scales (1 % of a value's typical size)
+DIFFERENCE_SIGMA = 0.5  # the simulated stage's steps: this many standard errors of the linear stage's estimate,
+MAX_STEP = 0.1  # ... within STEP .. MAX_STEP scales
 CONVERGED_SIGMA = 0.05  # the refinement stops when every step component is below this many standard errors
 MAX_REFINEMENTS = 8  # simulated Gauss-Newton iterations (batches) at most
 MAX_HALVINGS = 4  # step halvings before a refinement is given up
@@ -202,10 +208,12 @@ class _Problem:
     def point(self, x) -> np.ndarray:
         return np.clip(np.asarray(x, float), self.lower, self.upper) * self.scale
 
-    def difference_points(self, x) -> tuple[np.ndarray, np.ndarray]:
-        """The point and its forward-difference points (rows, SI), and the steps in scales."""
+    def difference_points(self, x, size=STEP) -> tuple[np.ndarray, np.ndarray]:
+        """The point and its forward-difference points (rows, SI), and the steps in scales (`size`, one or
+        one per parameter; backwards where a step forwards would leave the bounds)."""
         x = np.asarray(x, float)
-        steps = np.where(x + STEP <= self.upper, STEP, -STEP)
+        size = np.broadcast_to(np.asarray(size, float), x.shape)
+        steps = np.where(x + size <= self.upper, size, -size)
         xs = [x] + [x + np.eye(len(x))[k] * steps[k] for k in range(len(x))]
         return np.array([self.point(v) for v in xs]), steps
 
@@ -268,16 +276,23 @@ def _describe(free, point) -> str:
     return ", ".join(f"{f.name} = {v:.6g}" for f, v in zip(free, point))
 
 
-def _simulated_stage(problem: _Problem, x0: np.ndarray, noise: Noise | None, settle_s: float,
+def difference_steps(jacobian: np.ndarray) -> np.ndarray:
+    """The simulated stage's difference steps (scales): DIFFERENCE_SIGMA standard errors of the linear
+    stage's estimate, within STEP .. MAX_STEP."""
+    sigma = np.sqrt(np.clip(np.diag(covariance_of(jacobian)), 0.0, None))
+    return np.clip(DIFFERENCE_SIGMA * np.where(np.isfinite(sigma), sigma, MAX_STEP), STEP, MAX_STEP)
+
+
+def _simulated_stage(problem: _Problem, x0: np.ndarray, noise: Noise | None, settle_s: float, size: np.ndarray,
                      report: Callable[[str], None]) -> Stage:
-    """Gauss-Newton on the simulated sweeps from x0 (scales)."""
+    """Gauss-Newton on the simulated sweeps from x0 (scales), difference steps `size` (scales)."""
     family = problem.family
     n_free = len(family.free)
     evaluations = 0
 
     def batch(x):
         nonlocal evaluations
-        points, steps = problem.difference_points(x)
+        points, steps = problem.difference_points(x, size)
         evaluations += len(points)
         return family.simulated(points, settle_s), steps
 
@@ -341,7 +356,8 @@ def fit_model(family: ModelFamily, data: FitData, noise: Noise | None = None,
     problem = _Problem(family, data)
     settle_s = family.context(family.start).settle_s
     linear, start_response = _linear_stage(problem, noise, report)
-    final = _simulated_stage(problem, linear.point / problem.scale, noise, settle_s, report)
+    final = _simulated_stage(problem, linear.point / problem.scale, noise, settle_s,
+                             difference_steps(linear.jacobian), report)
     cov_x = covariance_of(final.jacobian)
     cov = cov_x * np.outer(problem.scale, problem.scale)
     result = FitResult(family.free, data, start_response, linear, final, cov, settle_s)
