@@ -8,7 +8,10 @@ estimates the noise from its residuals.  Prints per parameter the mean and rms o
 (estimate - truth) / sigma and the mean sigma / value; then the nominal case (data at the model's own
 values, seeds 100-104, every fifth frequency held out): the rms normalized error over the parameters,
 the fit residual and the held-out prediction error over the noise.
-Run: python scripts/fit_accuracy.py [--quick] [--given-noise]  (--quick: 12 frequencies, one seed of each
+--draws-only prints, instead of fitting, what the same noise draws give through the exact linearized
+estimator (the simulated Jacobian at the truth, the noise level known): the seeds' own luck, apart from
+what the estimator adds (seconds).
+Run: python scripts/fit_accuracy.py [--quick] [--given-noise | --draws-only]  (--quick: 12 frequencies, one seed of each
 case, for CI; its numbers are not the README's.  --given-noise: the fit is told the 0.3 dB / 2 deg instead
 of estimating them)
 """
@@ -25,7 +28,7 @@ from engine_gimbal.sim.fit.estimate import Noise
 from engine_gimbal.sim.fit.free import parse_free
 from engine_gimbal.sim.fit.model import ModelFamily
 from engine_gimbal.sim.fit.record import held_out_ratios
-from engine_gimbal.sim.fit.roundtrip import round_trip
+from engine_gimbal.sim.fit.roundtrip import ideal_normalized, round_trip
 from engine_gimbal.sim.plant.setup import load_setup
 
 FREE = ("hydraulics.bulk_modulus_pa", "hydraulics.spool_bandwidth_rad_s", "control.delay_s")
@@ -55,12 +58,21 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="12 frequencies, one seed per case (CI; not the README's)")
     p.add_argument("--given-noise", action="store_true", help="tell the fit the noise level instead of estimating it")
+    p.add_argument("--draws-only", action="store_true",
+                   help="the noise draws through the exact linearized estimator instead of the fits")
     args = p.parse_args(argv)
     quick, given = args.quick, (NOISE if args.given_noise else None)
     t0 = time.perf_counter()
     family = family_of(quick)
     say = (lambda text: print(f"  {text}", file=sys.stderr))
     seeds = SEEDS[:1] if quick else SEEDS
+    if args.draws_only:
+        z = ideal_normalized(family, perturbed(family), NOISE, seeds)
+        print(f"the noise draws of seeds {seeds[0]}-{seeds[-1]} through the exact linearized estimator (noise known):")
+        for f, m, r in zip(family.free, z.mean(axis=0), np.sqrt(np.mean(z**2, axis=0))):
+            print(f"| {f.name} | mean {m:+.2f} | rms {r:.2f} |")
+        print(f"({time.perf_counter() - t0:.0f} s)")
+        return
     trip = round_trip(family, perturbed(family), NOISE, seeds, given=given, report=say)
     what = "quick (coarse) settings, " if quick else ""
     print(f"round trip ({what}{len(family.omega_rad_s)} frequencies, {len(seeds)} seeds, bulk modulus -20 %, spool "

@@ -15,7 +15,7 @@ import numpy as np
 
 from engine_gimbal.sim.config import Setting
 from engine_gimbal.sim.fit.data import FitData
-from engine_gimbal.sim.fit.estimate import FitResult, Noise, fit_model
+from engine_gimbal.sim.fit.estimate import FitResult, Noise, deviations, difference_steps, fit_model, weighted
 from engine_gimbal.sim.fit.model import ModelFamily
 from engine_gimbal.sim.frequency.sweep import SweepJob, resolve, run_sweep
 
@@ -83,3 +83,34 @@ def round_trip(family: ModelFamily, truth, noise: Noise, seeds, holdout: np.ndar
         report(f"seed {seed}: " + ", ".join(f"{f.name} {v:.5g} +- {s:.2g}" for f, v, s in
                                              zip(family.free, results[-1].estimate, results[-1].sigma)))
     return RoundTrip(truth, tuple(seeds), tuple(results))
+
+
+def _jacobian(responses: np.ndarray, steps_si: np.ndarray, reference: np.ndarray, noise: Noise) -> np.ndarray:
+    """d(weighted deviations from `reference`)/d(parameter, SI) by forward differences of `responses` (the
+    point first, then one per step)."""
+    base = weighted(*deviations(responses[0], reference), noise)
+    return np.column_stack([(weighted(*deviations(r, reference), noise) - base) / h
+                            for r, h in zip(responses[1:], steps_si)])
+
+
+def ideal_normalized(family: ModelFamily, truth, noise: Noise, seeds) -> np.ndarray:
+    """What the seeds' noise draws alone give (seeds x parameters): the normalized errors of the exact
+    linearized estimator, -(J'J)^-1 J' e / sigma, J the simulated response's Jacobian at the truth (steps of
+    half a standard error, as the fit's) and e the draws of `noisy` over the noise level `noise`.  The fit's
+    statistics differ from these by what the estimator itself adds (nonlinearity, the estimated noise
+    level); these differ from mean 0 and rms 1 by the draws' own luck."""
+    truth = np.asarray(truth, float)
+    scale = np.array([f.scale for f in family.free])
+    settle_s = family.context(family.start).settle_s
+    clean = family.simulated([truth], settle_s)[0]
+    linear = family.linearized([truth] + [truth + np.eye(len(truth))[k] * 0.01 * scale[k] for k in range(len(truth))])
+    steps = difference_steps(_jacobian(linear, 0.01 * scale, clean, noise)) * scale
+    points = [truth] + [truth + np.eye(len(truth))[k] * steps[k] for k in range(len(truth))]
+    j = _jacobian(family.simulated(points, settle_s), steps, clean, noise)
+    cov = np.linalg.inv(j.T @ j)
+    sigma = np.sqrt(np.diag(cov))
+    out = []
+    for seed in seeds:
+        e = weighted(*deviations(clean, noisy(clean, noise, seed)), noise)  # model minus data at the truth
+        out.append(-cov @ j.T @ e / sigma)
+    return np.array(out)
