@@ -31,6 +31,7 @@ SLOW_SCRIPTS = {
     "bench_identify.py": "a timed factor search",
     "amplitude_accuracy.py": "a sweep of three frequencies at three amplitudes",
     "bench_peer.py": "a scipy solve_ivp simulation of two frequencies (seconds) and two timed sweeps",
+    "fit_accuracy.py": "two co-simulated sweeps and two fits on simulated sweeps",
 }
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 MIN_PNG_BYTES = 20_000  # a drawn figure (curves, legend, notes); empty axes at this size are ~10 kB
