@@ -7,9 +7,15 @@ returns the results in job order, whatever ran where; callers (the sweep, studie
 ever see this interface, and a job never starts an executor of its own (no nested pools).
 
 Backends: `Inline` (this thread, one job after another), `Threads` (jobs that release the GIL, such as
-the compiled kernel: no start-up, results shared in memory) and `Processes` (the numpy loop, which
-holds the GIL: spawned interpreters, jobs and results pickled).  A cluster backend (Dask) is another
-class with the same `map`.
+the compiled kernel: no start-up, results shared in memory), `Processes` (the numpy loop, which
+holds the GIL: spawned interpreters, jobs and results pickled) and `Dask` (a dask.distributed cluster at
+a scheduler's address: the same picklable jobs on its workers; dask is imported only when one is asked
+for, `cluster_executor`).
+
+`Executor.stream(jobs)` is the other way to run them, for studies whose jobs are independent results:
+it yields an `Outcome` (job index, result or the error it raised) as each job finishes, in the order
+they finish, and a job that raises does not stop the others.  Ctrl-C (KeyboardInterrupt) still stops
+everything: the jobs not started are cancelled and it is raised.
 """
 
 from __future__ import annotations
@@ -17,8 +23,10 @@ from __future__ import annotations
 import multiprocessing
 import os
 import threading
-from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, ThreadPoolExecutor, wait
-from typing import Any, Callable, Protocol, Sequence
+from concurrent.futures import FIRST_COMPLETED, FIRST_EXCEPTION, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any, Callable, Iterator, Protocol, Sequence
 
 Progress = Callable[[float], None]
 
@@ -31,10 +39,22 @@ class Job(Protocol):
     def __call__(self, report: Progress) -> Any: ...
 
 
+@dataclass(frozen=True)
+class Outcome:
+    """One finished job of `Executor.stream`: its index in the jobs, its result, or the error it raised
+    (then result is None)."""
+
+    index: int
+    result: Any = None
+    error: BaseException | None = None
+
+
 class Executor(Protocol):
     workers: int
 
     def map(self, jobs: Sequence[Job], progress: Progress | None = None) -> list: ...
+
+    def stream(self, jobs: Sequence[Job]) -> Iterator[Outcome]: ...
 
 
 def machine_workers() -> int:
@@ -85,6 +105,13 @@ class Inline:
             tracker.set(i, 1.0)
         return out
 
+    def stream(self, jobs: Sequence[Job]) -> Iterator[Outcome]:
+        for i, job in enumerate(jobs):
+            try:
+                yield Outcome(i, job(_quiet))
+            except Exception as exc:  # noqa: BLE001  (a job's error is its outcome; Ctrl-C is not caught)
+                yield Outcome(i, error=exc)
+
 
 class Threads:
     """Jobs on up to `workers` threads of this process: for jobs that release the GIL."""
@@ -98,24 +125,82 @@ class Threads:
             futures = [pool.submit(job, tracker.reporter(i)) for i, job in enumerate(jobs)]
             return _collect(futures, tracker)
 
+    def stream(self, jobs: Sequence[Job]) -> Iterator[Outcome]:
+        tracker = _Tracker(jobs, None)
+        with ThreadPoolExecutor(max_workers=min(self.workers, max(len(jobs), 1))) as pool:
+            futures = [pool.submit(job, tracker.reporter(i)) for i, job in enumerate(jobs)]
+            yield from _stream(futures, tracker.cancelled.set)
+
 
 class Processes:
     """Jobs on up to `workers` spawned worker processes: for jobs that hold the GIL.  Progress moves as
-    jobs finish."""
+    jobs finish.  `env`: environment variables the workers start with (such as one BLAS thread each)."""
 
-    def __init__(self, workers: int):
+    def __init__(self, workers: int, env: dict[str, str] | None = None):
         self.workers = max(int(workers), 1)
+        self.env = dict(env or {})
 
     def map(self, jobs: Sequence[Job], progress: Progress | None = None) -> list:
         tracker = _Tracker(jobs, progress)
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=min(self.workers, max(len(jobs), 1)), mp_context=context) as pool:
-            futures = [pool.submit(job, _quiet) for job in jobs]
+            with _environment(self.env):  # the workers are spawned by the submits
+                futures = [pool.submit(job, _quiet) for job in jobs]
             return _collect(futures, tracker)
+
+    def stream(self, jobs: Sequence[Job]) -> Iterator[Outcome]:
+        """The workers ignore SIGINT (Ctrl-C reaches the whole process group): the parent stops the study,
+        cancels what has not started and waits for the running jobs, so no worker prints a traceback."""
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(self.workers, max(len(jobs), 1)), mp_context=context,
+                                 initializer=_ignore_interrupts) as pool:
+            with _environment(self.env):  # the workers are spawned by the submits
+                futures = [pool.submit(job, _quiet) for job in jobs]
+            yield from _stream(futures, lambda: None)
 
 
 def _quiet(fraction: float) -> None:
     """A worker process's report(): progress shows when its job returns."""
+
+
+@contextmanager
+def _environment(env: dict[str, str]):
+    """os.environ with `env` set for the block (what spawned processes inherit), then as it was."""
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _ignore_interrupts() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stream(futures, cancel: Callable[[], None]) -> Iterator[Outcome]:
+    """Outcomes of the futures as they finish; on Ctrl-C (or the consumer closing the stream) the rest
+    are cancelled, the running ones stop at their next report, and the interrupt is raised."""
+    index = {f: i for i, f in enumerate(futures)}
+    pending = set(futures)
+    try:
+        while pending:
+            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            for f in sorted(finished, key=index.get):
+                error = f.exception()
+                yield Outcome(index[f], None if error is not None else f.result(), error)
+    except BaseException:
+        cancel()
+        for f in futures:
+            f.cancel()
+        wait(futures)
+        raise
 
 
 def _collect(futures, tracker: _Tracker) -> list:
@@ -147,3 +232,60 @@ def local_executor(workers: int | None = None, threads: bool = True) -> Executor
     if n == 1:
         return Inline()
     return Threads(n) if threads else Processes(n)
+
+
+class Dask:
+    """Jobs on a dask.distributed cluster (`address`: the scheduler's, tcp://HOST:PORT): each job is
+    submitted as it is (pickled, like the process workers'), results come back as they finish.  `workers`
+    is the cluster's thread count when connected.  Its workers must import this package (the same
+    environment)."""
+
+    def __init__(self, address: str, timeout_s: float = 30.0):
+        try:
+            from distributed import Client
+        except ImportError as exc:  # the optional engine is not installed
+            raise RuntimeError(f"--scheduler needs dask.distributed (pip install 'dask[distributed]'): {exc}") from None
+        self.address = address
+        self.client = Client(address, timeout=timeout_s, set_as_default=False)
+        self.workers = max(sum(w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"].values()), 1)
+
+    def close(self) -> None:
+        self.client.close()
+
+    def map(self, jobs: Sequence[Job], progress: Progress | None = None) -> list:
+        futures = self.client.map(_run_quiet, list(jobs), pure=False)
+        results = []
+        try:
+            for i, f in enumerate(futures):
+                results.append(f.result())
+                if progress is not None:
+                    progress((i + 1) / len(futures))
+        except BaseException:
+            self.client.cancel(futures)
+            raise
+        return results
+
+    def stream(self, jobs: Sequence[Job]) -> Iterator[Outcome]:
+        from distributed import as_completed
+
+        futures = self.client.map(_run_quiet, list(jobs), pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        try:
+            for f in as_completed(futures):
+                if f.status == "error":
+                    yield Outcome(index[f.key], error=f.exception())
+                else:
+                    yield Outcome(index[f.key], f.result())
+        except BaseException:
+            self.client.cancel(futures)
+            raise
+
+
+def _run_quiet(job: Job):
+    """A cluster worker runs a job without progress reports (progress shows as jobs finish)."""
+    return job(_quiet)
+
+
+def cluster_executor(address: str) -> Dask:
+    """The Dask backend at a scheduler's address (tcp://HOST:PORT); dask is imported here, only when asked."""
+    return Dask(address)

@@ -16,6 +16,7 @@ entry wins.  This table is the only place a range is defined.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -208,6 +209,7 @@ def _matches(pattern: str, name: str) -> bool:
     return len(p) == len(n) and all(a == "*" or a == b for a, b in zip(p, n))
 
 
+@functools.lru_cache(maxsize=4096)  # REGISTRY is a constant: a name's entry never changes (studies resolve many runs)
 def find(name: str) -> Parameter | None:
     """The registry entry of a dotted name (the most specific pattern that matches), or None."""
     hits = [p for p in REGISTRY if _matches(p.name, name)]

@@ -20,8 +20,9 @@ ALLOWED = {
     "calibration": {SHARED, "plant", "linear"},
     "frequency": {SHARED, "plant", "linear", "timedomain", "sizing"},
     "ident": {SHARED, "frequency"},
+    "robust": {SHARED, "plant", "linear", "timedomain", "frequency"},
     "output": {SHARED, "plant", "linear", "timedomain", "frequency", "ident", "sizing"},
-    "cli": {SHARED, "plant", "linear", "calibration", "timedomain", "frequency", "ident", "output", "sizing"},
+    "cli": {SHARED, "plant", "linear", "calibration", "timedomain", "frequency", "ident", "output", "sizing", "robust"},
 }
 LEAVES = {"control": "control", "hydraulics": "hydraulics"}  # folder -> package; neither imports sim or the other
 

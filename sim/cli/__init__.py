@@ -27,6 +27,7 @@ def build_parser() -> OneLineParser:
         margins,
         parameters,
         report,
+        robust,
         simulate,
         sizing,
         sweep,
@@ -51,6 +52,7 @@ def build_parser() -> OneLineParser:
     check.add_parser(sub)
     export.add_parser(sub, presets)
     frf.add_parser(sub)
+    robust.add_parser(sub, presets)
     return p
 
 

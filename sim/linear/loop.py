@@ -14,6 +14,8 @@ by the caller.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.linalg import matrix_balance
 from scipy.signal import cont2discrete
@@ -76,30 +78,57 @@ def sampled_response(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray,
                      delay: float = 0.0) -> np.ndarray:
     """`discrete_response` on bare matrices (A, the input column b, C, the feedthrough column d): the
     complex responses, shape (outputs, len(omega))."""
-    omega = np.atleast_1d(np.asarray(omega, float))
-    whole = int(np.floor(delay / h + 1e-12))
-    rest = max(delay - whole * h, 0.0)
-    phi, gamma0 = _hold(a, b[:, None], h)
-    gamma1 = np.zeros_like(gamma0)
-    if rest > 0.0:
-        after, gamma0 = _hold(a, b[:, None], h - rest)
-        gamma1 = after @ _hold(a, b[:, None], rest)[1]
-    n = phi.shape[0]
-    out = np.empty((c.shape[0], len(omega)), complex)
-    for k, w in enumerate(omega):
-        z = np.exp(1j * w * h)
-        x = np.linalg.solve(z * np.eye(n) - phi, (gamma0[:, 0] + gamma1[:, 0] / z) * z ** -whole)
-        out[:, k] = c @ x + d * z ** -(whole + (1 if rest > 0.0 else 0))
-    return out
+    return SampledPlant.of(a, b, h, delay).response(c, d, omega)
+
+
+@dataclass(frozen=True)
+class SampledPlant:
+    """The modified z-transform of `discrete_response`, discretized once: Phi, Gamma_0, Gamma_1 and the
+    delay's whole cycles m and remainder r (s).  `response` evaluates any outputs at many frequencies at
+    once (one stacked solve), so a caller that evaluates often (a margin's root search) pays the matrix
+    exponentials only once."""
+
+    phi: np.ndarray
+    gamma0: np.ndarray
+    gamma1: np.ndarray
+    h: float
+    whole: int
+    rest: float
+
+    @classmethod
+    def of(cls, a: np.ndarray, b: np.ndarray, h: float, delay: float = 0.0) -> SampledPlant:
+        whole = int(np.floor(delay / h + 1e-12))
+        rest = max(delay - whole * h, 0.0)
+        phi, gamma0 = _hold(a, b[:, None], h)
+        gamma1 = np.zeros_like(gamma0)
+        if rest > 0.0:
+            after, gamma0 = _hold(a, b[:, None], h - rest)
+            gamma1 = after @ _hold(a, b[:, None], rest)[1]
+        return cls(phi, gamma0[:, 0], gamma1[:, 0], h, whole, rest)
+
+    def response(self, c: np.ndarray, d: np.ndarray, omega) -> np.ndarray:
+        """C x + d z^-(m [+1]) at z = exp(j omega h): shape (outputs, len(omega))."""
+        omega = np.atleast_1d(np.asarray(omega, float))
+        z = np.exp(1j * omega * self.h)
+        n = self.phi.shape[0]
+        lhs = z[:, None, None] * np.eye(n)[None] - self.phi[None]
+        rhs = (self.gamma0[None, :] + self.gamma1[None, :] / z[:, None]) * (z ** -self.whole)[:, None]
+        x = np.linalg.solve(lhs, rhs[..., None])[..., 0]
+        return c @ x.T + np.outer(d, z ** -(self.whole + (1 if self.rest > 0.0 else 0)))
 
 
 def linear_channels(ss: StateSpace, preset: ControllerSpec, current_per_metre: float, h: float, omega,
-                    inner_band: bool = False, delay: float = 0.0) -> dict:
+                    inner_band: bool = False, delay: float = 0.0, sampled: SampledPlant | None = None,
+                    controller=None) -> dict:
     """The sweep's channels from the linearized plant and controller (complex, over omega rad/s), with
-    the computation delay (s) between the controller's sampling and the coil."""
+    the computation delay (s) between the controller's sampling and the coil.  `sampled` (ss discretized
+    at h with that delay) and `controller` (the preset built at h): made once by a caller that
+    evaluates often; by default made here."""
     omega = np.asarray(omega, float)
-    g = discrete_response(ss, h, omega, delay)
-    c = build_controller(preset, n_instances=1, dt=h).linear_response(omega, inner_band=inner_band)
+    sampled = SampledPlant.of(ss.a, ss.b[:, 0], h, delay) if sampled is None else sampled
+    g = dict(zip(ss.output_names, sampled.response(ss.c, ss.d[:, 0], omega)))
+    controller = build_controller(preset, n_instances=1, dt=h) if controller is None else controller
+    c = controller.linear_response(omega, inner_band=inner_band)
     k = current_per_metre
     loop = k * (c.error * g["x_p"] + c.load_pressure * g["p_load"])
     i_per_xc = k * (c.error + c.command) / (1.0 + loop)
