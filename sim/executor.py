@@ -271,7 +271,9 @@ class Dask:
         futures = self.client.map(_run_quiet, list(jobs), pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         try:
-            for f in as_completed(futures):
+            with self.client.as_current():
+                finished = list(futures) and as_completed(futures)
+            for f in finished:
                 if f.status == "error":
                     yield Outcome(index[f.key], error=f.exception())
                 else:

@@ -211,6 +211,7 @@ EVERY_SUBCOMMAND = {
     "check": (("check", "--spec", "missing.toml", "missing-run-folder"), "missing.toml"),
     "export": (("export", "--rod-position-m", "5"), "stroke"),
     "frf": (("frf", "--timeseries", "missing.csv"), "missing.csv"),
+    "robust": (("robust", "--tolerances", "missing.toml"), "missing.toml"),
 }
 
 
