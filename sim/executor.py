@@ -23,6 +23,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import threading
+import time
 from concurrent.futures import FIRST_COMPLETED, FIRST_EXCEPTION, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -150,10 +151,11 @@ class Processes:
 
     def stream(self, jobs: Sequence[Job]) -> Iterator[Outcome]:
         """The workers ignore SIGINT (Ctrl-C reaches the whole process group): the parent stops the study,
-        cancels what has not started and waits for the running jobs, so no worker prints a traceback."""
+        cancels what has not started and waits for the running jobs, so no worker prints a traceback; a
+        worker whose parent is killed exits."""
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=min(self.workers, max(len(jobs), 1)), mp_context=context,
-                                 initializer=_ignore_interrupts) as pool:
+                                 initializer=_worker_start) as pool:
             with _environment(self.env):  # the workers are spawned by the submits
                 futures = [pool.submit(job, _quiet) for job in jobs]
             yield from _stream(futures, lambda: None)
@@ -178,10 +180,20 @@ def _environment(env: dict[str, str]):
                 os.environ[k] = v
 
 
-def _ignore_interrupts() -> None:
+def _worker_start() -> None:
+    """A study worker: ignore Ctrl-C (the parent stops the study) and exit when the parent is gone (a
+    killed study leaves no orphan working on)."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="parent-watch").start()
 
 
 def _stream(futures, cancel: Callable[[], None]) -> Iterator[Outcome]:
