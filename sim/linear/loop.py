@@ -106,6 +106,26 @@ class SampledPlant:
             gamma1 = after @ _hold(a, b[:, None], rest)[1]
         return cls(phi, gamma0[:, 0], gamma1[:, 0], h, whole, rest)
 
+    def modal(self, c: np.ndarray, d: np.ndarray):
+        """An evaluator omega -> `response(c, d, omega)` through Phi's eigendecomposition (after diagonal
+        balancing): C V diag(1/(z - lambda)) V^-1 (Gamma_0 + Gamma_1 / z) z^-m, O(n) per frequency instead of
+        a solve, for callers that evaluate a fixed plant very often (a study's margins).  Agrees with
+        `response` to about 1e-9 relative; None when the eigenvectors are too ill-conditioned for that."""
+        balanced, (scale, _) = matrix_balance(self.phi, permute=False, separate=True)
+        lam, v = np.linalg.eig(balanced)
+        if np.linalg.cond(v) > 1e6:
+            return None
+        u0, u1 = np.linalg.solve(v, self.gamma0 / scale), np.linalg.solve(v, self.gamma1 / scale)
+        cv = np.asarray(c) @ (v * scale[:, None])
+        extra = self.whole + (1 if self.rest > 0.0 else 0)
+
+        def evaluate(omega):
+            z = np.exp(1j * np.atleast_1d(np.asarray(omega, float)) * self.h)
+            x = (u0[:, None] + u1[:, None] / z[None]) / (z[None] - lam[:, None]) * z[None] ** -self.whole
+            return cv @ x + np.outer(d, z ** -extra)
+
+        return evaluate
+
     def response(self, c: np.ndarray, d: np.ndarray, omega) -> np.ndarray:
         """C x + d z^-(m [+1]) at z = exp(j omega h): shape (outputs, len(omega))."""
         omega = np.atleast_1d(np.asarray(omega, float))
@@ -119,14 +139,18 @@ class SampledPlant:
 
 def linear_channels(ss: StateSpace, preset: ControllerSpec, current_per_metre: float, h: float, omega,
                     inner_band: bool = False, delay: float = 0.0, sampled: SampledPlant | None = None,
-                    controller=None) -> dict:
+                    controller=None, plant_at=None) -> dict:
     """The sweep's channels from the linearized plant and controller (complex, over omega rad/s), with
     the computation delay (s) between the controller's sampling and the coil.  `sampled` (ss discretized
-    at h with that delay) and `controller` (the preset built at h): made once by a caller that
-    evaluates often; by default made here."""
+    at h with that delay), `controller` (the preset built at h) and `plant_at` (omega -> the sampled
+    plant's outputs by name, such as SampledPlant.modal's): made once by a caller that evaluates often;
+    by default made here."""
     omega = np.asarray(omega, float)
-    sampled = SampledPlant.of(ss.a, ss.b[:, 0], h, delay) if sampled is None else sampled
-    g = dict(zip(ss.output_names, sampled.response(ss.c, ss.d[:, 0], omega)))
+    if plant_at is None:
+        sampled = SampledPlant.of(ss.a, ss.b[:, 0], h, delay) if sampled is None else sampled
+        g = dict(zip(ss.output_names, sampled.response(ss.c, ss.d[:, 0], omega)))
+    else:
+        g = plant_at(omega)
     controller = build_controller(preset, n_instances=1, dt=h) if controller is None else controller
     c = controller.linear_response(omega, inner_band=inner_band)
     k = current_per_metre

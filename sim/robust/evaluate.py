@@ -204,9 +204,12 @@ def evaluate_linear(base: StudyBase, sets: tuple[Setting, ...]) -> Evaluation:
     sampled = SampledPlant.of(ss.a, ss.b[:, 0], h, delay)
     controller = build_controller(setup.preset, n_instances=1, dt=h)
 
+    modal = sampled.modal(ss.c, ss.d[:, 0])  # the margins' root search evaluates the plant often
+    plant_at = (lambda w: dict(zip(ss.output_names, modal(w)))) if modal is not None else None
+
     def chans(w):
         return linear_channels(ss, setup.preset, setup.current_per_metre, h, w, inner_band=True, delay=delay,
-                               sampled=sampled, controller=controller)
+                               sampled=sampled, controller=controller, plant_at=plant_at)
 
     grid = np.asarray(base.frequencies_rad_s, float)
     on_grid = chans(grid)
