@@ -42,7 +42,10 @@ def study(samples: int, method: str, frequencies) -> Study:
     base = StudyBase(None, None, "paper", (), tuple(frequencies), 0.5, read_spec(SPEC))
     setup = base.setup()
     tol = resolve_tolerances(TOLERANCES, setup.parameters.values)
-    design = make_design(tol, "qmc", samples, 2 if samples < 16 else 8, 20)
+    replicates = next((r for r in (8, 4, 2) if samples % r == 0), None)  # the design needs >= 2 (timing is the same)
+    if replicates is None:
+        raise SystemExit(f"bench_robust: expected an even number of samples, got {samples}")
+    design = make_design(tol, "qmc", samples, replicates, 20)
     m = modes_of(linear_plant(setup.plant, setup.hydraulics).small_signal)
     return Study(base, tol, design, method, ModeCounts(len(m.composite), len(m.structural_poles),
                                                       len(m.structural_zeros)))

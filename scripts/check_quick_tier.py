@@ -36,7 +36,10 @@ SOURCES = {"sim": "engine_gimbal.sim", "control": "engine_gimbal.control", "hydr
 PACKAGES = ("sim", "control", "hydraulics")  # the ones with a coverage floor
 
 # "module:function" or "module:Class.method" -> why only the full suite calls it.
-SLOW_ONLY: dict[str, str] = {}
+SLOW_ONLY: dict[str, str] = {
+    **{f"engine_gimbal.sim.executor:{name}": "a dask.distributed cluster: tests/test_robust_runs.py"
+       for name in ("Dask.__init__", "Dask.close", "Dask.map", "Dask.stream", "cluster_executor")},
+}
 
 # Line coverage floors, percent, a little below the measured values (README: "Tests").  Measured on
 # 2026-12-15: quick tier sim 94.8, control 97.5, hydraulics 97.9; full suite sim 94.9, control 97.5,

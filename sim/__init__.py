@@ -4,7 +4,8 @@ The folders follow the main job's data flow; a layer imports only the layers abo
 (tests/test_layering.py checks it):
 
     errors, io, paper, signals, config   shared: errors and exit codes, atomic writes, the paper's numbers
-                                         (data only), the signal and channel catalogue, the TOML config
+    params, executor                     (data only), the signal and channel catalogue, the TOML config,
+                                         the parameter registry, where jobs run (local or Dask)
     plant/        mjcf (load the MJCF, named look-ups, replicate engines) . load (thrust and bearing
                   friction) . statics (the rest point under load) . setup (model + config + preset ->
                   Setup, resolved once; plant constants)
@@ -23,6 +24,10 @@ The folders follow the main job's data flow; a layer imports only the layers abo
                   check) . rig (a measured stepped-sine record through the sweep's estimator)
     ident/        ratfit (rational fits) . search (the full factor search) . selection (which extra
                   zeros the data support: F-tests) . identify (paper Sec. 4) . composite (Eq. 29-32)
+    robust/       tolerances (the tolerance file: a distribution or corners per registered parameter) .
+                  design (scrambled Sobol replicates, Saltelli, corners) . evaluate (one sample by the
+                  linear route, the balanced loop or simulated sweeps) . statistics . summary . study
+                  (the run folder: rows as samples finish, resumed after an interruption)
     output/       run (the run record: run.json's schema) . records (results -> records) . report .
                   sizing (a run folder's sizing) . margins (margins as table rows) .
                   timeview (what the time plot shows: traces, guides, zoom) . folder (a run folder from

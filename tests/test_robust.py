@@ -209,12 +209,27 @@ def test_linear_route_is_gimbal_margins_small_signal_loop(spec):
     assert e.figures["mode_margin_db"] == pytest.approx(min(g.margin_db for g in lm.mode_gains), rel=1e-6)
 
 
-@pytest.mark.slow  # 40 harmonic balances
 def test_balanced_route_is_the_sweeps_linearized_twin(spec):
-    base = ev.StudyBase(None, None, "paper", (), DEFAULT_FREQUENCIES, 0.5, spec)
+    grid = (2.0, 40.0, 160.0)
+    base = ev.StudyBase(None, None, "paper", (), grid, 0.5, spec)
     e = ev.evaluate(base, "balanced", ())
-    twin = linearized(resolve(SweepJob(None, None, "paper")))["x_l1"]
-    assert np.allclose(e.response, twin, rtol=1e-12, atol=0)
+    twin = linearized(resolve(SweepJob(None, None, "paper", grid)))["x_l1"]
+    assert e.error is None and np.allclose(e.response, twin, rtol=1e-12, atol=0)
+
+
+def test_simulated_route_is_the_sweep(spec):
+    """One sample's simulated route gives the sweep's own simulated channel (the same instances, run in
+    one kernel batch with another sample's)."""
+    from engine_gimbal.sim.frequency.sweep import run_sweep
+
+    grid = (10.0, 160.0)
+    base = ev.StudyBase(None, None, "uncompensated", (), grid, 0.5)
+    other = (Setting("hydraulics.bulk_modulus_pa", 1.3e9, "t"),)
+    out = dict(ev.simulate_samples(base, [(0, ()), (1, other)]))
+    sweep = run_sweep(resolve(SweepJob(None, None, "uncompensated", grid)), workers=1)
+    assert out[0].error is None and out[1].error is None
+    assert np.array_equal(out[0].response, sweep.responses["x_l1"])
+    assert not np.allclose(out[1].response, out[0].response, rtol=1e-3)  # the other sample is another plant
 
 
 def test_a_sample_reaches_its_linearization():
@@ -284,6 +299,7 @@ def test_an_interrupted_table_resumes_to_the_same_table(tmp_path):
     assert len(read_table(part / TABLE, s.columns)) == 3
     assert open_folder(part, inputs) is True
     rows = run_samples(s, "linear", list(range(len(s.design))), part / TABLE, Inline())
+    assert len(read_table(part / TABLE, s.columns)) == len(s.design)  # the log itself is whole (no glued line)
     finish_table(part / TABLE, s.columns, rows)
     assert (part / TABLE).read_bytes() == (full / TABLE).read_bytes()
 
@@ -315,16 +331,27 @@ def test_another_study_in_the_folder_is_refused(tmp_path):
 # ---- the command line --------------------------------------------------------------------------------
 
 def test_gimbal_robust_writes_its_folder(tmp_path):
+    """A linear study with its worst sample verified by simulation, and its recording."""
     r = gimbal("robust", "--tolerances", TOLERANCES, "--samples", "8", "--replicates", "2", "--spec", SPEC,
-               "--frequencies", "2,10,40,60,67,100,160", "--workers", "1", "--out", tmp_path / "s",
-               "--rrd", tmp_path / "bands.rrd", cwd=tmp_path)
+               "--frequencies", "2,10,60,160", "--controller", "uncompensated", "--verify", "1", "--workers", "1",
+               "--out", tmp_path / "s", "--rrd", tmp_path / "bands.rrd", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    assert {p.name for p in (tmp_path / "s").iterdir()} == {"study.json", "samples.csv", "summary.json", "bands.png"}
+    assert {p.name for p in (tmp_path / "s").iterdir()} == {"study.json", "samples.csv", "summary.json", "bands.png",
+                                                             "verify.csv"}
     assert "pass probability" in r.stdout and (tmp_path / "bands.rrd").stat().st_size > 1000
     import json
 
     summary = json.loads((tmp_path / "s" / "summary.json").read_text())
     assert summary["samples"] == 9 and summary["failed"] == 0 and 0 <= summary["pass"]["estimate"] <= 1
+    worst = min((k for k in range(1, 9)), key=lambda k: float(read_table(tmp_path / "s" / TABLE, _columns(tmp_path / "s"))
+                                                           [k]["spec_score"]))
+    assert [v["sample"] for v in summary["verify"]] == [worst] and summary["verify"][0]["spec_score_simulated"] is not None
+
+
+def _columns(folder):
+    import json
+
+    return json.loads((folder / "study.json").read_text())["inputs"]["columns"]
 
 
 @pytest.mark.parametrize("args, what", [
