@@ -184,6 +184,14 @@ def test_pass_probability_interval_covers_the_truth():
     assert covered >= 34
 
 
+def test_no_failure_is_not_certainty():
+    """All 64 samples pass in every replicate: the replicates' spread is 0, but the interval still says
+    how rare a failure could be (Clopper-Pearson: 1 - 0.0560 for 0 in 64)."""
+    p = pass_probability(np.ones(64), np.repeat(np.arange(8), 8))
+    assert p["estimate"] == 1.0 and p["high"] == 1.0
+    assert p["low"] == pytest.approx(1 - 0.0560, abs=2e-4)
+
+
 # ---- the routes --------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")

@@ -4,8 +4,11 @@ the results (rank correlations; variance-based indices of a Saltelli design) and
 * Pass probability: the mean over the R randomized replicates of each replicate's pass fraction; its
   95 % interval mean -+ t_{0.975, R-1} s / sqrt(R) (s the replicates' standard deviation), clipped to
   [0, 1].  Each scrambled replicate is an unbiased estimate, so this interval is honest whatever the
-  QMC variance reduction is (Owen 1997; L'Ecuyer, "Randomized quasi-Monte Carlo", 2018).  A sample that
-  failed to evaluate (an unstable simulation, an error) counts as not passing.
+  QMC variance reduction is (Owen 1997; L'Ecuyer, "Randomized quasi-Monte Carlo", 2018).  Where the
+  replicates barely differ (all pass, or none: s = 0 says nothing about a rare failure) the interval is
+  widened to contain the Clopper-Pearson interval of the pooled count, the plain Monte Carlo bound (for
+  no failure in n samples about 3/n), which a QMC design only improves on.  A sample that failed to
+  evaluate (an unstable simulation, an error) counts as not passing.
 * Rank correlations: Spearman's rho of each parameter against the objective (the specification score
   when there is a specification, else the lowest gain margin) and against passing, over the QMC samples
   that evaluated.
@@ -38,8 +41,19 @@ def pass_probability(passed: np.ndarray, replicate: np.ndarray) -> dict:
     if len(per) < 2:
         return {"estimate": mean, "low": None, "high": None, "replicates": len(per), "per_replicate": per.tolist()}
     half = float(stats.t.ppf(0.5 + CONFIDENCE / 2, len(per) - 1) * per.std(ddof=1) / math.sqrt(len(per)))
-    return {"estimate": mean, "low": max(0.0, mean - half), "high": min(1.0, mean + half), "replicates": len(per),
-            "per_replicate": per.tolist()}
+    lo_cp, hi_cp = clopper_pearson(int(ok.sum()), len(ok))
+    return {"estimate": mean, "low": min(max(0.0, mean - half), lo_cp), "high": max(min(1.0, mean + half), hi_cp),
+            "replicates": len(per), "per_replicate": per.tolist(), "replicate_interval": [max(0.0, mean - half),
+                                                                                            min(1.0, mean + half)],
+            "clopper_pearson": [lo_cp, hi_cp]}
+
+
+def clopper_pearson(k: int, n: int) -> tuple[float, float]:
+    """The exact binomial 95 % interval of a probability from k successes in n independent trials."""
+    a = 1.0 - CONFIDENCE
+    lo = 0.0 if k == 0 else float(stats.beta.ppf(a / 2, k, n - k + 1))
+    hi = 1.0 if k == n else float(stats.beta.ppf(1 - a / 2, k + 1, n - k))
+    return lo, hi
 
 
 def rank_correlations(values: np.ndarray, names, objective: np.ndarray, passed: np.ndarray | None) -> list[dict]:
