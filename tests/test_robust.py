@@ -373,3 +373,26 @@ def _columns(folder):
 def test_robust_bad_input(tmp_path, args, what):
     assert_bad_input(gimbal("robust", *args, "--out", tmp_path / "s", cwd=tmp_path), what)
     assert not (tmp_path / "s").exists()
+
+
+def test_a_variant_entering_beside_a_running_base_lane():
+    """The compiled kernel: a lane still running the base plant (its rod damping carrying the seal
+    friction's implicit slope) when another sample's plant enters a freed lane.  Lanes start as the base
+    model's replicas; only a variant that enters is checked against its own model (this raised before)."""
+    from engine_gimbal.sim.plant.setup import load_setup
+    from engine_gimbal.sim.timedomain.batch import instance_of
+    from engine_gimbal.sim.timedomain.compiled import run_compiled
+    from engine_gimbal.sim.timedomain.sources import gimbal_sine
+
+    base = load_setup(None, None, "uncompensated")
+    other = load_setup(None, None, "uncompensated", (Setting("model.joint.nozzle_mount.stiffness", 5.0e6, "t"),))
+    arm = base.plant.arm
+    sine = gimbal_sine(60.0, np.radians(0.5), arm)
+    # longest first on 2 lanes: base 1000 (at rest, so the seal's friction slope is large) and base 500 start;
+    # at 500 the variant enters lane 1 while lane 0 still runs the base plant
+    insts = [instance_of(base, 1000), instance_of(base, 500, command=sine),
+             instance_of(other, 200, command=sine), instance_of(base, 100, command=sine)]
+    runs = run_compiled(insts, base.config.simulation.control_period, lanes=2)
+    assert all(not any(f.fatal for f in r.faults) for r in runs)
+    alone = run_compiled([insts[2]], base.config.simulation.control_period, lanes=1)[0]
+    assert np.array_equal(runs[2].series["x_l1"], alone.series["x_l1"])  # the variant ran as its own plant

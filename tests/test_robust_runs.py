@@ -141,7 +141,7 @@ def test_structural_samples_reach_the_simulated_plant(tmp_path):
     import csv
 
     rows = list(csv.DictReader((tmp_path / "s" / "samples.csv").open()))
-    assert len(rows) == 5 and all(not row["error"] for row in rows)
+    assert len(rows) == 5 and all(not row["error"] for row in rows), [row["error"] for row in rows]
     by_value = {float(row[MOUNT]): row for row in rows}
     assert sorted(by_value) == sorted([k0] + values)
     linear = {k: float(row["composite_1_rad_s"]) for k, row in by_value.items()}

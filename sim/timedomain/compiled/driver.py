@@ -122,7 +122,9 @@ class Lanes:
         self.variant = [base_recipe] * n  # whose model values each lane's copy holds
         self.fields = _float_fields(self.model)
         self.warn_seen = np.zeros(len(MUJOCO_FAULTS), np.int64)
-        self.dirty, self.checked = False, set()
+        # the copies start as the base model's own replicas: nothing to check until another variant enters (and a
+        # running lane's rod and gimbal damping carry the friction's implicit slope, which no check could match)
+        self.dirty, self.checked = False, {(k, base_recipe) for k in range(n)}
 
     def _start(self, kind: str, k: int, single: mujoco.MjModel) -> int:
         """The first index of engine k's block of `kind` (bodies: after the world)."""
