@@ -9,7 +9,9 @@ Prints, from one run on this machine:
     current-injection twins, the `paper` preset) through the compiled kernel, once on 1 worker and once on
     2: wall times, throughputs and their ratio (acceptance: 100 sweeps under 10 min on 2 workers, ratio
     >= 1.8 on an otherwise idle 2-core machine);
-  * the machine's load average before and after (the box is shared: a loaded machine slows both).
+  * the CPU the workers actually got (their CPU seconds over the wall time) and the machine's load average
+    before and after: the box is shared, and a 2-worker run that gets no more CPU than a 1-worker one
+    cannot be faster.
 Usage: python scripts/bench_robust.py [--linear-samples N] [--sim-samples N] [--quick]
 (--quick: 16 linear samples and 2 simulated samples on 3 frequencies, for CI).
 """
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -51,14 +54,22 @@ def study(samples: int, method: str, frequencies) -> Study:
                                                       len(m.structural_zeros)))
 
 
-def timed(s: Study, method: str, workers: int) -> tuple[float, int, int]:
-    """Wall time (s), samples and failed samples of one study run from scratch on `workers` processes."""
+def timed(s: Study, method: str, workers: int) -> tuple[float, int, int, float]:
+    """Wall time (s), samples, failed samples and the CPU the workers got (their CPU seconds over the wall
+    time: 2 means two whole cores) of one study run from scratch on `workers` processes."""
     with tempfile.TemporaryDirectory() as tmp:
+        cpu0 = _children_cpu()
         t0 = time.perf_counter()
         rows = run_samples(s, method, list(range(len(s.design))), Path(tmp) / "samples.csv",
                            Processes(workers, env=ONE_BLAS_THREAD))
         wall = time.perf_counter() - t0
-    return wall, len(rows), sum(1 for r in rows.values() if r["error"])
+    return wall, len(rows), sum(1 for r in rows.values() if r["error"]), (_children_cpu() - cpu0) / wall
+
+
+def _children_cpu() -> float:
+    """CPU seconds (user + system) of this process's finished children (the pool's workers, once joined)."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def main(argv=None) -> None:
@@ -72,18 +83,19 @@ def main(argv=None) -> None:
         n_lin, n_sim, freqs = 16, 2, QUICK_FREQUENCIES
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     lin = study(n_lin, "linear", DEFAULT_FREQUENCIES)
-    wall, n, failed = timed(lin, "linear", 2)
+    wall, n, failed, share = timed(lin, "linear", 2)
     print(f"linear route: {n} samples (the nominal included) on 2 workers in {wall:.1f} s, {n / wall:.1f} samples/s, "
-          f"{failed} failed; acceptance 1000 under 30 s: {'met' if n >= 1000 and wall < 30 else 'not shown' if n < 1000 else 'NOT met'}")
+          f"{failed} failed, the workers got {share:.2f} CPUs; acceptance 1000 under 30 s: {'met' if n >= 1000 and wall < 30 else 'not shown' if n < 1000 else 'NOT met'}")
     if n_sim > 0:
         sim = study(n_sim, "simulate", freqs)
-        w1, n1, f1 = timed(sim, "simulate", 1)
-        w2, n2, f2 = timed(sim, "simulate", 2)
+        w1, n1, f1, c1 = timed(sim, "simulate", 1)
+        w2, n2, f2, c2 = timed(sim, "simulate", 2)
         t1, t2 = n1 / w1, n2 / w2
         grid = "default-grid" if freqs == DEFAULT_FREQUENCIES else f"{len(freqs)}-frequency"
         print(f"simulated route: {n1} {grid} sweeps (the nominal included) on 1 worker in {w1:.1f} s "
-              f"({t1 * 60:.2f} sweeps/min, {f1} failed), on 2 workers in {w2:.1f} s ({t2 * 60:.2f} sweeps/min, "
-              f"{f2} failed); 2-worker / 1-worker throughput {t2 / t1:.2f}")
+              f"({t1 * 60:.2f} sweeps/min, {f1} failed, {c1:.2f} CPUs), on 2 workers in {w2:.1f} s "
+              f"({t2 * 60:.2f} sweeps/min, {f2} failed, {c2:.2f} CPUs); 2-worker / 1-worker throughput {t2 / t1:.2f}; 100 sweeps at the 2-worker throughput: "
+              f"{100 / t2 / 60:.1f} min (acceptance: under 10 min)")
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 

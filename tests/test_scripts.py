@@ -29,6 +29,7 @@ SLOW_SCRIPTS = {
     "fig18_compensated.py": "two quick sweeps of the paper preset (both models)",
     "bench_sweep.py": "a timed sweep with its injection twin and a MuJoCo benchmark",
     "bench_identify.py": "a timed factor search",
+    "bench_robust.py": "timed studies on spawned worker processes (1 and 2) for both routes",
 }
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 MIN_PNG_BYTES = 20_000  # a drawn figure (curves, legend, notes); empty axes at this size are ~10 kB
