@@ -29,6 +29,8 @@ SLOW_SCRIPTS = {
     "fig18_compensated.py": "two quick sweeps of the paper preset (both models)",
     "bench_sweep.py": "a timed sweep with its injection twin and a MuJoCo benchmark",
     "bench_identify.py": "a timed factor search",
+    "amplitude_accuracy.py": "a sweep of three frequencies at three amplitudes",
+    "bench_peer.py": "a scipy solve_ivp simulation of two frequencies (seconds) and two timed sweeps",
     "bench_robust.py": "timed studies on spawned worker processes (1 and 2) for both routes",
 }
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
