@@ -242,6 +242,7 @@ EVERY_SUBCOMMAND = {
     "export": (("export", "--rod-position-m", "5"), "stroke"),
     "frf": (("frf", "--timeseries", "missing.csv"), "missing.csv"),
     "fit": (("fit", "--measured", "missing.csv", "--free", "control.delay_s"), "missing.csv"),
+    "robust": (("robust", "--tolerances", "missing.toml"), "missing.toml"),
 }
 
 

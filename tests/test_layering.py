@@ -22,8 +22,10 @@ ALLOWED = {
     "ident": {SHARED, "frequency"},
     # model updating: the setup with free values, its balanced loop and its simulated sweeps
     "fit": {SHARED, "plant", "linear", "timedomain", "frequency"},
+    "robust": {SHARED, "plant", "linear", "timedomain", "frequency"},
     "output": {SHARED, "plant", "linear", "timedomain", "frequency", "ident", "sizing", "fit"},
-    "cli": {SHARED, "plant", "linear", "calibration", "timedomain", "frequency", "ident", "output", "sizing", "fit"},
+    "cli": {SHARED, "plant", "linear", "calibration", "timedomain", "frequency", "ident", "output", "sizing", "fit",
+            "robust"},
 }
 LEAVES = {"control": "control", "hydraulics": "hydraulics"}  # folder -> package; neither imports sim or the other
 

@@ -32,6 +32,7 @@ SLOW_SCRIPTS = {
     "amplitude_accuracy.py": "a sweep of three frequencies at three amplitudes",
     "bench_peer.py": "a scipy solve_ivp simulation of two frequencies (seconds) and two timed sweeps",
     "fit_accuracy.py": "two co-simulated sweeps and two fits on simulated sweeps",
+    "bench_robust.py": "timed studies on spawned worker processes (1 and 2) for both routes",
 }
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 MIN_PNG_BYTES = 20_000  # a drawn figure (curves, legend, notes); empty axes at this size are ~10 kB

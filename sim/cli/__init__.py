@@ -28,6 +28,7 @@ def build_parser() -> OneLineParser:
         margins,
         parameters,
         report,
+        robust,
         simulate,
         sizing,
         sweep,
@@ -53,6 +54,7 @@ def build_parser() -> OneLineParser:
     export.add_parser(sub, presets)
     frf.add_parser(sub)
     fit.add_parser(sub, presets)
+    robust.add_parser(sub, presets)
     return p
 
 
