@@ -19,7 +19,8 @@ The folders follow the main job's data flow; a layer imports only the layers abo
     calibration/  design (EngineDesign -> MJCF text) . calibrate (fit the structure to Tables 3 and 4)
     timedomain/   cosim (the co-simulation: force -> mj_step -> hydraulics; recorders) . measures (the
                   run's Envelope, time at each limit, settling, overshoot, sine tracking) . sources .
-                  supply . scenarios . tables (the time-series CSV)
+                  supply . scenarios . tables (the time-series CSV) . batch (instances as data, run by
+                  the numpy loop or the kernel) . compiled/ (the numba kernel: lanes, slot reuse, cache)
     frequency/    response (FrequencyResponse) . tables (CSV, tolerances, amplitude schedules) . features
                   (extrema, resonances, bandwidth) . sweep (job -> context -> instances -> channels) . compare
                   . accuracy (linear twins against the simulation; the best fixed gain) . injection (the
@@ -42,6 +43,7 @@ The folders follow the main job's data flow; a layer imports only the layers abo
     cli/          one module per `gimbal` subcommand; scripts (the figure scripts' command line)
 
 The main job, `gimbal sweep`: config + model -> plant.setup.load_setup -> frequency.sweep.resolve
-(linearized plant and settling time, once) -> run_sweep (batches of timedomain.cosim) -> output.records
+(linearized plant and settling time, once) -> run_sweep (instances through timedomain.batch on the
+compiled kernel, spread by the executor; the balanced and small-signal twins) -> output.records
 -> output.folder (CSV, bode.png, optional recording, run.json last).
 """
