@@ -12,7 +12,6 @@ are fitted by timedomain.measures.sine_fit -- sin, cos, constant and trend, leas
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +20,7 @@ import numpy as np
 
 from engine_gimbal.sim.errors import InputError
 from engine_gimbal.sim.frequency.response import FrequencyResponse
+from engine_gimbal.sim.frequency.tables import read_rows
 from engine_gimbal.sim.timedomain.measures import sine_fit, whole_periods
 
 REQUIRED = ("time_s", "omega_rad_s", "command")
@@ -38,32 +38,17 @@ class Record:
 
 
 def _rows(path: Path) -> tuple[list[str], list[tuple[int, list[float]]]]:
-    """The header and (line number, values) of every data line."""
-    if not path.is_file():
-        raise InputError(f"time-series file not found: {path}")
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read time-series file {path}: {exc}") from None
-    header, rows = None, []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        if not line.strip() or line.lstrip().startswith("#"):
-            continue
-        fields = [f.strip() for f in next(csv.reader([line]))]
-        if header is None:
-            header = fields
-            continue
-        if len(fields) != len(header):
-            raise InputError(f"{path}, line {lineno}: expected {len(header)} fields ({','.join(header)}), got {len(fields)}")
+    """The header and (line number, values) of every data line (tables.read_rows), each a finite number."""
+    header, fields_of = read_rows(path, "time-series")
+    rows = []
+    for lineno, fields in fields_of:
         bad = next((f for f in fields if not _is_number(f)), None)
         if bad is not None:
             raise InputError(f"{path}, line {lineno}: expected numbers, got {bad!r}")
         values = [float(f) for f in fields]
         if not all(math.isfinite(v) for v in values):
-            raise InputError(f"{path}, line {lineno}: expected finite numbers, got {line.strip()!r}")
+            raise InputError(f"{path}, line {lineno}: expected finite numbers, got {','.join(fields)!r}")
         rows.append((lineno, values))
-    if header is None:
-        raise InputError(f"time-series file {path} is empty; expected a header line")
     return header, rows
 
 

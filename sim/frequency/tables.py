@@ -104,7 +104,7 @@ def read_amplitude_schedule(path: str | Path) -> AmplitudeSchedule:
     """An amplitude schedule ``omega_rad_s,amplitude_deg`` (rad/s strictly increasing, deg > 0; '#' lines
     and blank lines skipped); InputError naming the line and what it holds."""
     path = Path(path)
-    header, rows = _read_rows(path, "amplitude schedule")
+    header, rows = read_rows(path, "amplitude schedule")
     if set(header) != set(SCHEDULE_COLUMNS):
         raise _columns_error(path, ",".join(SCHEDULE_COLUMNS), header, SCHEDULE_COLUMNS)
     if not rows:
@@ -136,7 +136,7 @@ def _fmt_list(values, limit: int = 12) -> str:
 
 # ---- reading -------------------------------------------------------------------------------------
 
-def _read_rows(path: Path, what: str) -> tuple[list[str], list[tuple[int, list[str]]]]:
+def read_rows(path: Path, what: str) -> tuple[list[str], list[tuple[int, list[str]]]]:
     """Header names and (line number, fields) of each data line; '#' lines and blank lines skipped."""
     if not path.is_file():
         raise InputError(f"{what} file not found: {path}")
@@ -221,7 +221,7 @@ def read_frf_table(path: str | Path, min_frequencies: int = MIN_CURVE_POINTS) ->
     header.  Each must hold at least `min_frequencies`: two where a curve is needed (the default), one for
     a sweep's own result (a one-frequency sweep is a spot check)."""
     path = Path(path)
-    header, rows = _read_rows(path, "frequency-response")
+    header, rows = read_rows(path, "frequency-response")
     fmt = _table_format(path, header)
     col = {name: i for i, name in enumerate(header)}
     has_phase = "phase_deg" in col
@@ -321,7 +321,7 @@ def read_frf(path: str | Path, channel: str | None = None, source: str | None = 
 def read_tolerances(path: str | Path) -> Tolerances:
     """A tolerance table ``omega_rad_s,amplitude_tol_db[,phase_tol_deg]`` (rad/s, dB, deg; tolerances > 0)."""
     path = Path(path)
-    header, rows = _read_rows(path, "tolerance")
+    header, rows = read_rows(path, "tolerance")
     known = TOLERANCE_COLUMNS + ("phase_tol_deg",)
     if set(header) not in (set(TOLERANCE_COLUMNS), set(known)):
         raise _columns_error(path, "omega_rad_s,amplitude_tol_db[,phase_tol_deg]", header, TOLERANCE_COLUMNS,
