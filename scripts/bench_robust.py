@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 from engine_gimbal import resources
-from engine_gimbal.sim.executor import Processes
+from engine_gimbal.sim.executor import ONE_BLAS_THREAD, Processes
 from engine_gimbal.sim.frequency.spec import read_spec
 from engine_gimbal.sim.frequency.sweep import DEFAULT_FREQUENCIES
 from engine_gimbal.sim.linear.linearize import linear_plant
@@ -37,7 +37,6 @@ from engine_gimbal.sim.robust.tolerances import resolve_tolerances
 
 TOLERANCES = resources.default_config().parent / "tolerances" / "paper_actuator.toml"
 SPEC = resources.default_config().parent / "specs" / "paper_actuator_illustrative.toml"
-ONE_BLAS_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 QUICK_FREQUENCIES = (10.0, 60.0, 160.0)
 
 

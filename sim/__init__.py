@@ -4,8 +4,9 @@ The folders follow the main job's data flow; a layer imports only the layers abo
 (tests/test_layering.py checks it):
 
     errors, io, paper, signals, config   shared: errors and exit codes, atomic writes, the paper's numbers
-    params, executor                     (data only), the signal and channel catalogue, the TOML config,
-                                         the parameter registry, where jobs run (local or Dask)
+    params, executor, overlay            (data only), the signal and channel catalogue, the TOML config,
+                                         the parameter registry, where jobs run (local or Dask), the text
+                                         of a configuration overlay
     plant/        mjcf (load the MJCF, named look-ups, replicate engines) . load (thrust and bearing
                   friction) . statics (the rest point under load) . setup (model + config + preset ->
                   Setup, resolved once; plant constants)
@@ -13,7 +14,7 @@ The folders follow the main job's data flow; a layer imports only the layers abo
     linear/       statespace (StateSpace, poles, zeros, modes) . linearize (MuJoCo + hydraulics at rest)
                   . loop (the sampled loop closed by the controller's linear response) . balance (the loop
                   linearized at an amplitude: describing functions, harmonic balance) . limitcycle
-                  (limit cycles of the balanced loop) . loopgain (the loop gain from any source) . margins
+                  (limit cycles of the balanced loop) . stability (the sampled loop's poles) . loopgain (the loop gain from any source) . margins
                   (gain, phase, delay, modulus, disk) . operating (operating points and the loop at each)
                   . export (state space to .npz / .mat)
     calibration/  design (EngineDesign -> MJCF text) . calibrate (fit the structure to Tables 3 and 4)
@@ -35,10 +36,14 @@ The folders follow the main job's data flow; a layer imports only the layers abo
                   design (scrambled Sobol replicates, Saltelli, corners) . evaluate (one sample by the
                   linear route, the balanced loop or simulated sweeps) . statistics . summary . study
                   (the run folder: rows as samples finish, resumed after an interruption)
+    tune/         space (free parameters, bounds, added structure) . objective (a candidate's scalar margin
+                  on the balanced loop under minimum margins and a stable sampled loop) . search
+                  (differential evolution and a compass polish on the executor) . verify (simulated
+                  sweeps of start and tuned) . record (the tuned overlay, tune.json's parts)
     output/       run (the run record: run.json's schema) . records (results -> records) . report . fit .
-                  sizing (a run folder's sizing) . margins (margins as table rows) .
+                  sizing (a run folder's sizing) . margins (margins as table rows) . tune (a tuning run as text) .
                   timeview (what the time plot shows: traces, guides, zoom) . folder (a run folder from
-                  its record) . plots/ (axes, bode, timeplot, identify, sizing, figures, margins, spec) . recording/ (Rerun:
+                  its record) . plots/ (axes, bode, timeplot, identify, sizing, figures, margins, spec, tune) . recording/ (Rerun:
                   stream, series, scene, bode, layout)
     cli/          one module per `gimbal` subcommand; scripts (the figure scripts' command line)
 

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Protocol, Sequence
 
 Progress = Callable[[float], None]
+ONE_BLAS_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}  # workers' env: one
+# BLAS thread each, so that N workers use N cores (small matrices gain nothing from BLAS threads)
 
 
 class Cancelled(Exception):

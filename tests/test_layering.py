@@ -23,9 +23,11 @@ ALLOWED = {
     # model updating: the setup with free values, its balanced loop and its simulated sweeps
     "fit": {SHARED, "plant", "linear", "timedomain", "frequency"},
     "robust": {SHARED, "plant", "linear", "timedomain", "frequency"},
+    # controller tuning: candidates on the balanced loop (linear), verified by robust's simulated route
+    "tune": {SHARED, "plant", "linear", "timedomain", "frequency", "robust"},
     "output": {SHARED, "plant", "linear", "timedomain", "frequency", "ident", "sizing", "fit"},
     "cli": {SHARED, "plant", "linear", "calibration", "timedomain", "frequency", "ident", "output", "sizing", "fit",
-            "robust"},
+            "robust", "tune"},
 }
 LEAVES = {"control": "control", "hydraulics": "hydraulics"}  # folder -> package; neither imports sim or the other
 

@@ -32,6 +32,7 @@ def build_parser() -> OneLineParser:
         simulate,
         sizing,
         sweep,
+        tune,
     )
 
     p = OneLineParser(prog="gimbal",
@@ -55,6 +56,7 @@ def build_parser() -> OneLineParser:
     frf.add_parser(sub)
     fit.add_parser(sub, presets)
     robust.add_parser(sub, presets)
+    tune.add_parser(sub, presets)
     return p
 
 

@@ -20,7 +20,7 @@ from engine_gimbal.sim.cli.options import (
     show_config,
 )
 from engine_gimbal.sim.errors import ExitCode, InputError
-from engine_gimbal.sim.executor import Processes, cluster_executor, machine_workers
+from engine_gimbal.sim.executor import ONE_BLAS_THREAD, Processes, cluster_executor, machine_workers
 from engine_gimbal.sim.frequency.response import FrequencyResponse
 from engine_gimbal.sim.frequency.spec import read_spec
 from engine_gimbal.sim.frequency.sweep import DEFAULT_FREQUENCIES
@@ -44,7 +44,6 @@ from engine_gimbal.sim.robust.summary import format_summary, response_bands, sum
 from engine_gimbal.sim.robust.tolerances import resolve_tolerances
 
 SUMMARY, BANDS = "summary.json", "bands.png"
-ONE_BLAS_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 DEFAULT_SAMPLES, DEFAULT_REPLICATES, DEFAULT_SEED = 256, 8, 20
 SCHEDULER = re.compile(r"^(tcp|tls|inproc|ucx)://[^\s/]+$")
 

@@ -179,6 +179,19 @@ def _minima(doc: dict, path: Path) -> dict:
     return {k: _number(v, f"specification {path} [margins] {k}") for k, v in minima.items()}
 
 
+def _check_crossing(spec: Specification, path: Path) -> None:
+    """InputError where an interpolated lower bound meets or passes the upper one.  Both are piecewise
+    linear in log omega with corners at the spec's points, so checking at every point is exhaustive."""
+    w = np.array([p.omega_rad_s for p in spec.points])
+    for lo, hi, unit in (("amplitude_min_db", "amplitude_max_db", "dB"), ("phase_min_deg", "phase_max_deg", "deg")):
+        low, high = spec.bound_at(lo, w), spec.bound_at(hi, w)
+        bad = np.flatnonzero(np.isfinite(low) & np.isfinite(high) & (low >= high))
+        if bad.size:
+            k = int(bad[0])
+            raise InputError(f"specification {path}: expected {lo} below {hi} wherever both apply, got "
+                             f"{low[k]:g} >= {high[k]:g} {unit} at {w[k]:g} rad/s (interpolated between points)")
+
+
 def read_spec(path: str | Path) -> Specification:
     """A specification file (see the module docstring); InputError with the file and key on anything else."""
     path = Path(path)
@@ -187,9 +200,11 @@ def read_spec(path: str | Path) -> Specification:
     points = _points(doc, path)
     tols = _tolerances(head, points, path)
     description = head.get("description", "")
-    return Specification(head["name"], head["channel"], head.get("source", "simulated"), points,
+    spec = Specification(head["name"], head["channel"], head.get("source", "simulated"), points,
                          tols.get("amplitude_tol_db"), tols.get("phase_tol_deg"), _minima(doc, path),
                          description if isinstance(description, str) else "", str(path))
+    _check_crossing(spec, path)
+    return spec
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ cancels it): for the simulated route the check that the sample's values reached 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -30,7 +31,7 @@ from engine_gimbal.control import build_controller
 from engine_gimbal.sim.config import Setting
 from engine_gimbal.sim.executor import Inline, Progress
 from engine_gimbal.sim.frequency.response import FrequencyResponse
-from engine_gimbal.sim.frequency.spec import Specification, check_margins, check_response
+from engine_gimbal.sim.frequency.spec import SpecCheck, Specification, check_margins, check_response
 from engine_gimbal.sim.frequency.sweep import SweepJob, channels, fit_window, phasors, resolve, sweep_instances
 from engine_gimbal.sim.linear.balance import QuasiLinearLoop, gimbal_sine_fundamental, injection_amplitude
 from engine_gimbal.sim.linear.linearize import linear_plant
@@ -162,6 +163,15 @@ def _margin_figures(f: dict) -> dict:
             for k in ("gain_margin_db", "phase_margin_deg", "delay_margin_s", "modulus_margin", "disk_alpha")}
 
 
+def spec_check(spec: Specification, grid: np.ndarray, response: np.ndarray, figures: dict, source: str) -> SpecCheck:
+    """A specification checked against a sample's response on the grid (complex, the spec's channel) and
+    its margins against the sample's figures (FIGURES names, NaN where there is none)."""
+    check = check_response(spec, FrequencyResponse.from_complex(grid, response, spec.channel, source))
+    if spec.margins:
+        check = dataclasses.replace(check, margins=check_margins(spec, _margin_figures(figures)))
+    return check
+
+
 def known_factors(setup: Setup, omega) -> np.ndarray:
     """What X_L1 per current demand has that is no structural mode: the valve's flow integrated into
     rod travel (1/s), the spool's first-order lag and the sampling delay (half a cycle of the hold plus
@@ -182,9 +192,7 @@ def _figures(base: StudyBase, grid: np.ndarray, chans: dict, loop: LoopResponse,
     out.update(spec_score=math.nan, spec_amplitude_margin_db=math.nan, spec_phase_margin_deg=math.nan,
                spec_passed=math.nan)
     if base.spec is not None:
-        check = check_response(base.spec, FrequencyResponse.from_complex(grid, r, base.channel, source))
-        if base.spec.margins:
-            check = type(check)(base.spec, check.points, check_margins(base.spec, _margin_figures(out)))
+        check = spec_check(base.spec, grid, r, out, source)
         am, pm = check.worst_amplitude_margin_db, check.worst_phase_margin_deg
         out.update(spec_score=float(check.score), spec_amplitude_margin_db=math.nan if am is None else am,
                    spec_phase_margin_deg=math.nan if pm is None else pm, spec_passed=1.0 if check.passed else 0.0)
