@@ -243,6 +243,7 @@ EVERY_SUBCOMMAND = {
     "frf": (("frf", "--timeseries", "missing.csv"), "missing.csv"),
     "fit": (("fit", "--measured", "missing.csv", "--free", "control.delay_s"), "missing.csv"),
     "robust": (("robust", "--tolerances", "missing.toml"), "missing.toml"),
+    "tune": (("tune", "--spec", "missing.toml"), "missing.toml"),
 }
 
 

@@ -78,7 +78,7 @@ def add_parser(sub, presets):
                    help="add a notch section, neutral at the start (zeros = poles), at OMEGA rad/s (default 100); its "
                         "parameters are free; repeatable (default: none)")
     p.add_argument("--add-dpf", action="store_true",
-                   help="add a dynamic pressure feedback of zero gain at the start; its gain and time constant are "
+                   help="add a dynamic pressure feedback of next to zero gain at the start; its gain and time constant are "
                         "free (default: off)")
     p.add_argument("--tolerances", type=Path, default=None, metavar="TOML",
                    help="take the objective over plant samples of this tolerance file (gimbal robust's format), the "
