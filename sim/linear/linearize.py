@@ -15,6 +15,7 @@ same linearization serves the harmonic balance (linear.balance).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import mujoco
 import numpy as np
@@ -162,6 +163,23 @@ class LinearPlant:
             a = (a + (valve.flow_gain - self.valve.flow_gain) * self.d_a_flow_gain
                  + (valve.flow_pressure - self.valve.flow_pressure) * self.d_a_flow_pressure)
         return a + seal_damping * self.d_a_seal_damping + bearing_damping * self.d_a_bearing_damping
+
+    def a_at_many(self, valve: ValveGains, seal_damping, bearing_damping) -> np.ndarray:
+        """`a_at` for k sets of coefficients at once (the valve's and the dampings as arrays (k,)): the
+        stack (k, n, n).  A is affine in the four coefficients, so the stack is one product of their
+        offsets from the small signal with the basis of d_a_* matrices."""
+        offsets = np.stack(np.broadcast_arrays(np.asarray(valve.flow_gain, float) - self.valve.flow_gain,
+                                               np.asarray(valve.flow_pressure, float) - self.valve.flow_pressure,
+                                               np.asarray(seal_damping, float), np.asarray(bearing_damping, float)),
+                           axis=-1)
+        n = self.small_signal.a.shape[0]
+        return self.small_signal.a + (offsets.reshape(-1, 4) @ self._affine_basis).reshape(-1, n, n)
+
+    @cached_property
+    def _affine_basis(self) -> np.ndarray:
+        """(4, n n): dA/dK_q, dA/dK_c, dA/dc, dA/dc_g, flattened, in `a_at_many`'s order."""
+        return np.stack([self.d_a_flow_gain, self.d_a_flow_pressure, self.d_a_seal_damping,
+                         self.d_a_bearing_damping]).reshape(4, -1)
 
     def state_space_at(self, valve: ValveGains | None = None, seal_damping: float = 0.0,
                        bearing_damping: float = 0.0) -> StateSpace:

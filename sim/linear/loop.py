@@ -29,15 +29,21 @@ _THETA13 = 5.371920351148152  # Higham (2005): the 1-norm below which the [13/13
 
 
 def expm(a: np.ndarray) -> np.ndarray:
-    """Matrix exponential of a small dense matrix: diagonal balancing (the states span metres to
-    megapascals), then Higham's scaling and squaring with the [13/13] Pade approximant, in numpy's own
-    linear algebra.  (The same result as scipy.linalg.expm to rounding; written out because scipy's
-    build is slow on small matrices when its BLAS threads compete for a busy machine.)"""
-    balanced, (scale, _) = matrix_balance(a, permute=False, separate=True)
-    norm = np.linalg.norm(balanced, 1)
+    """Matrix exponential of a small dense matrix, or of each of a stack of them (k, n, n): diagonal
+    balancing (the states span metres to megapascals; a stack shares one similarity, balanced on its
+    entrywise largest magnitudes), then Higham's scaling and squaring with the [13/13] Pade approximant
+    (a stack shares the largest squaring count any of its matrices needs), in numpy's own linear algebra.
+    (The same result as scipy.linalg.expm to rounding; written out because scipy's build is slow on
+    small matrices when its BLAS threads compete for a busy machine.)"""
+    a = np.asarray(a, float)
+    envelope = np.abs(a).reshape(-1, *a.shape[-2:]).max(axis=0)  # the balancing reads magnitudes only
+    _, (scale, _) = matrix_balance(envelope, permute=False, separate=True)
+    similar = scale[:, None] / scale[None, :]  # powers of two: the balancing is exact
+    balanced = a / similar
+    norm = np.abs(balanced).sum(axis=-2).max()  # the largest 1-norm of the stack
     squarings = max(0, int(np.ceil(np.log2(norm / _THETA13)))) if norm > 0 else 0
     x = balanced / 2.0**squarings
-    b, eye = _PADE13, np.eye(len(a))
+    b, eye = _PADE13, np.eye(a.shape[-1])
     x2 = x @ x
     x4 = x2 @ x2
     x6 = x4 @ x2
@@ -46,16 +52,17 @@ def expm(a: np.ndarray) -> np.ndarray:
     r = np.linalg.solve(v - u, v + u)
     for _ in range(squarings):
         r = r @ r
-    return r * scale[:, None] / scale[None, :]
+    return r * similar
 
 
 def _hold(a: np.ndarray, b: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
-    """(e^{A tau}, integral_0^tau e^{A s} ds B): the exact update of x' = A x + B u over tau with u held."""
+    """(e^{A tau}, integral_0^tau e^{A s} ds B): the exact update of x' = A x + B u over tau with u held;
+    A (n, n) or a stack (k, n, n), B (n, m) shared."""
     n, m = b.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = a * tau, b * tau
+    block = np.zeros(a.shape[:-2] + (n + m, n + m))
+    block[..., :n, :n], block[..., :n, n:] = a * tau, b * tau
     e = expm(block)
-    return e[:n, :n], e[:n, n:]
+    return e[..., :n, :n], e[..., :n, n:]
 
 
 def discrete_response(ss: StateSpace, h: float, omega, delay: float = 0.0) -> dict:
@@ -86,7 +93,8 @@ class SampledPlant:
     """The modified z-transform of `discrete_response`, discretized once: Phi, Gamma_0, Gamma_1 and the
     delay's whole cycles m and remainder r (s).  `response` evaluates any outputs at many frequencies at
     once (one stacked solve), so a caller that evaluates often (a margin's root search) pays the matrix
-    exponentials only once."""
+    exponentials only once.  A stack of plants (`of` on a stack of A; phi (k, n, n), the Gammas (k, n))
+    is evaluated each at its own frequency (a harmonic balance's plants, one per frequency)."""
 
     phi: np.ndarray
     gamma0: np.ndarray
@@ -104,13 +112,14 @@ class SampledPlant:
         if rest > 0.0:
             after, gamma0 = _hold(a, b[:, None], h - rest)
             gamma1 = after @ _hold(a, b[:, None], rest)[1]
-        return cls(phi, gamma0[:, 0], gamma1[:, 0], h, whole, rest)
+        return cls(phi, gamma0[..., 0], gamma1[..., 0], h, whole, rest)
 
     def modal(self, c: np.ndarray, d: np.ndarray):
         """An evaluator omega -> `response(c, d, omega)` through Phi's eigendecomposition (after diagonal
         balancing): C V diag(1/(z - lambda)) V^-1 (Gamma_0 + Gamma_1 / z) z^-m, O(n) per frequency instead of
         a solve, for callers that evaluate a fixed plant very often (a study's margins).  Agrees with
-        `response` to about 1e-9 relative; None when the eigenvectors are too ill-conditioned for that."""
+        `response` to about 1e-9 relative; None when the eigenvectors are too ill-conditioned for that.
+        A single plant only."""
         balanced, (scale, _) = matrix_balance(self.phi, permute=False, separate=True)
         lam, v = np.linalg.eig(balanced)
         if np.linalg.cond(v) > 1e6:
@@ -127,12 +136,13 @@ class SampledPlant:
         return evaluate
 
     def response(self, c: np.ndarray, d: np.ndarray, omega) -> np.ndarray:
-        """C x + d z^-(m [+1]) at z = exp(j omega h): shape (outputs, len(omega))."""
+        """C x + d z^-(m [+1]) at z = exp(j omega h): shape (outputs, len(omega)); a stack of k plants
+        at k frequencies, plant i at omega[i]."""
         omega = np.atleast_1d(np.asarray(omega, float))
         z = np.exp(1j * omega * self.h)
-        n = self.phi.shape[0]
-        lhs = z[:, None, None] * np.eye(n)[None] - self.phi[None]
-        rhs = (self.gamma0[None, :] + self.gamma1[None, :] / z[:, None]) * (z ** -self.whole)[:, None]
+        n = self.phi.shape[-1]
+        lhs = z[:, None, None] * np.eye(n)[None] - self.phi
+        rhs = (self.gamma0 + self.gamma1 / z[:, None]) * (z ** -self.whole)[:, None]
         x = np.linalg.solve(lhs, rhs[..., None])[..., 0]
         return c @ x.T + np.outer(d, z ** -(self.whole + (1 if self.rest > 0.0 else 0)))
 
