@@ -1,6 +1,15 @@
-"""The batched harmonic balance's parts against their one-matrix forms: the stacked plant
-(LinearPlant.a_at_many) against a_at, the stacked matrix exponential (linear.loop.expm) against
-scipy.linalg.expm, a stack of sampled plants against each one alone.
+"""The batched harmonic balance (linear.balance.QuasiLinearLoop.balance_many) and its parts against the
+one-frequency forms: balance_many per frequency against balance, the stacked plant (LinearPlant.a_at_many)
+against a_at, the stacked matrix exponential (linear.loop.expm) against scipy.linalg.expm, a stack of
+sampled plants against each one alone.
+
+Tolerance of the balances, 1e-8 relative: both run the same iteration per frequency, so they differ only
+by the rounding of the batched linear algebra (the stack's one balancing similarity and squaring count,
+stacked solves), some 1e-13 in the plant's responses, carried through the iteration (measured: 4e-12 on
+the sweep's grid, 1e-11 in the relaxed case below, 7e-10 near the Nyquist frequency, where the small
+responses are differences of large terms).  That is well below the balance's own stopping tolerance
+BALANCE_TOL = 1e-7, so an iteration that stopped one step apart (a change straddling BALANCE_TOL) would
+show; the iteration counts are asserted equal as well.
 """
 
 import numpy as np
@@ -8,10 +17,16 @@ import pytest
 import scipy.linalg as sla
 
 from engine_gimbal.hydraulics.describing import ValveGains
-from engine_gimbal.sim.linear.balance import QuasiLinearLoop
+from engine_gimbal.sim.config import Setting
+from engine_gimbal.sim.frequency.sweep import DEFAULT_FREQUENCIES
+from engine_gimbal.sim.linear import balance as balance_module
+from engine_gimbal.sim.linear.balance import QuasiLinearLoop, gimbal_sine_fundamental, injection_amplitude
 from engine_gimbal.sim.linear.linearize import linear_plant
 from engine_gimbal.sim.linear.loop import SampledPlant, expm
 from engine_gimbal.sim.plant.setup import load_setup
+
+REL = 1e-8  # balance_many against balance (see the module docstring)
+AMPLITUDE_DEG = 0.5  # the sweep's default
 
 
 def _loop(preset="paper", sets=()):
@@ -22,6 +37,90 @@ def _loop(preset="paper", sets=()):
 @pytest.fixture(scope="module")
 def paper():
     return _loop()
+
+
+def _command(loop, amplitude_deg):
+    return gimbal_sine_fundamental(np.radians(amplitude_deg), loop.setup.plant.arm)
+
+
+def _injection(loop, amplitude_deg):
+    return injection_amplitude(loop.setup.plant.arm, np.radians(amplitude_deg), loop.current_per_metre)
+
+
+def _relative(a, b) -> float:
+    """|a - b| / |b| (0 when both are 0)."""
+    return 0.0 if a == b else abs(a - b) / max(abs(b), 1e-300)
+
+
+def _worst(many, single) -> float:
+    """The largest relative difference between two balances at one frequency (amplitudes, gains, phasors,
+    loop gain; the valve's phase in rad), after checking what must match exactly."""
+    assert many.omega_rad_s == single.omega_rad_s
+    assert (many.iterations, many.converged) == (single.iterations, single.converged)
+    a, b = many.amplitudes.as_dict(), single.amplitudes.as_dict()
+    phase = "load_pressure_phase_rad"
+    diffs = [abs(a.pop(phase) - b.pop(phase))] + [_relative(a[k], b[k]) for k in a]
+    g, h = many.gains.as_dict(), single.gains.as_dict()
+    diffs += [abs(g.pop("command_phase_deg") - h.pop("command_phase_deg")) * np.pi / 180]
+    diffs += [_relative(g[k], h[k]) for k in g if h[k] is not None]
+    assert many.phasors.keys() == single.phasors.keys()
+    diffs += [_relative(many.phasors[k], single.phasors[k]) for k in single.phasors]
+    return max(diffs + [_relative(many.loop_gain, single.loop_gain)])
+
+
+def _assert_balances_agree(loop, omega, command_m=0.0, injection_a=0.0):
+    omega = np.asarray(omega, float)
+    command = np.broadcast_to(command_m, omega.shape)
+    injection = np.broadcast_to(injection_a, omega.shape)
+    many = loop.balance_many(omega, command_m, injection_a)
+    assert len(many) == len(omega)
+    worst = max(_worst(m, loop.balance(float(w), float(c), float(i)))
+                for m, w, c, i in zip(many, omega, command, injection))
+    assert worst < REL, worst
+    return many
+
+
+def test_balance_many_is_balance_at_each_frequency_under_the_sweeps_command(paper):
+    many = _assert_balances_agree(paper, DEFAULT_FREQUENCIES, _command(paper, AMPLITUDE_DEG))
+    assert all(b.converged for b in many)
+
+
+def test_balance_many_is_balance_under_the_injection_twin(paper):
+    many = _assert_balances_agree(paper, DEFAULT_FREQUENCIES, injection_a=_injection(paper, AMPLITUDE_DEG))
+    assert all(b.converged and b.phasors["x_c"] == 0 for b in many)
+
+
+def test_balance_many_takes_one_command_per_frequency_with_a_delay():
+    """One command amplitude per frequency (0.1 to 2 deg), on a loop with a computation delay of 0.4
+    cycles (the modified z-transform's two holds), at repeated frequencies too."""
+    loop = _loop(sets=(Setting.parse("control.delay_s=0.0004"),))
+    omega = np.array([2.0, 20.0, 60.0, 60.0, 120.0, 160.0])
+    _assert_balances_agree(loop, omega, [_command(loop, a) for a in np.geomspace(0.1, 2.0, len(omega))])
+
+
+def test_balance_many_follows_each_frequencys_own_relaxation(paper, monkeypatch):
+    """A large injection (5 deg) near the 90 rad/s resonance: the iteration stalls and relaxes to the
+    second level (a quarter step) at 86-88 rad/s and converges after hundreds of iterations, while
+    92 rad/s stays on the first; balanced together, each follows its own course."""
+    steps = []
+    relaxed_step = balance_module.relaxed_step
+
+    def spy(old, new, step):
+        steps.append(np.min(step))
+        return relaxed_step(old, new, step)
+
+    monkeypatch.setattr(balance_module, "relaxed_step", spy)
+    many = _assert_balances_agree(paper, [86.0, 87.0, 88.0, 92.0], injection_a=_injection(paper, 5.0))
+    assert min(steps) == balance_module.RELAXATION[1]
+    assert all(b.converged for b in many) and min(b.iterations for b in many[:3]) > 200 > many[3].iterations
+
+
+def test_channels_and_loop_gain_are_the_batched_balances(paper):
+    omega, command = np.array([10.0, 90.0]), _command(paper, AMPLITUDE_DEG)
+    channels, driven, injected = paper.channels(omega, command, _injection(paper, AMPLITUDE_DEG))
+    assert max(_worst(d, s) for d, s in zip(driven, paper.balance_many(omega, command))) == 0.0
+    np.testing.assert_array_equal(channels["open_loop_direct"], [b.loop_gain for b in injected])
+    np.testing.assert_array_equal(paper.loop_gain(omega, command), [b.loop_gain for b in driven])
 
 
 def _coefficients(plant, k, seed=1):

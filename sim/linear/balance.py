@@ -25,7 +25,7 @@ Phasors are first harmonics (complex amplitudes of sin(omega t)), SI units.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, is_dataclass
 
 import numpy as np
 from scipy.special import j1
@@ -34,7 +34,7 @@ from engine_gimbal.control import build_controller
 from engine_gimbal.control.describing import error_taper, gain_band, rate_limiter
 from engine_gimbal.hydraulics.describing import ValveGains, current_saturation, friction, seal_friction, valve
 from engine_gimbal.sim.linear.linearize import LinearPlant
-from engine_gimbal.sim.linear.loop import sampled_response
+from engine_gimbal.sim.linear.loop import SampledPlant
 from engine_gimbal.sim.plant.setup import Setup
 
 BALANCE_TOL = 1e-7  # largest relative change of an amplitude (and change of the valve's phase, rad) at the end
@@ -56,7 +56,8 @@ def injection_amplitude(arm_m: float, amplitude_rad, current_per_metre: float):
 
 @dataclass(frozen=True)
 class Amplitudes:
-    """First-harmonic amplitudes (peaks) that set the describing functions, SI."""
+    """First-harmonic amplitudes (peaks) that set the describing functions, SI: floats, or arrays of one
+    shape (one entry per frequency) inside `QuasiLinearLoop.balance_many`."""
 
     command_m: float  # X_c after the rate limiter
     error_m: float  # e = X_c - X_p
@@ -76,7 +77,8 @@ class Gains:
     """The describing functions at a set of amplitudes: the command's rate limit (complex, limited over
     asked), the PID's proportional gain (v/e) and integral factor (Eq. 25; 1 open), the coil's current
     limit, the valve's load-flow coefficients, and the frictions as viscous damping (N s/m on the rod,
-    N m s on the gimbal).  proportional and integral are None for a preset without a PID."""
+    N m s on the gimbal).  proportional and integral are None for a preset without a PID.  Numbers, or
+    arrays of one shape as the amplitudes they are taken at."""
 
     command: complex
     proportional: float | None
@@ -119,8 +121,9 @@ class Balance:
 
 class QuasiLinearLoop:
     """The sampled rod loop of a setup with its describing functions: the small-signal loop, the loop
-    linearized at given amplitudes (`respond`) and balanced at a drive (`balance`, `channels`,
-    `loop_gain`).  `plant` is the setup's linearization (linear.linearize.linear_plant), computed once."""
+    linearized at given amplitudes (`respond`) and balanced at a drive (`balance`, `balance_many`,
+    `channels`, `loop_gain`).  `plant` is the setup's linearization (linear.linearize.linear_plant),
+    computed once."""
 
     def __init__(self, setup: Setup, plant: LinearPlant):
         self.setup, self.plant = setup, plant
@@ -131,6 +134,7 @@ class QuasiLinearLoop:
         self.rate_limit = setup.config.command.rate_limit
         self.controller = build_controller(setup.preset, n_instances=1, dt=self.h)
         self._pid = setup.preset.pid
+        self._with_amplitudes = plant.state_space_at()  # its B and C (all outputs) hold at any gains
 
     # ---- the loop at given describing functions ----------------------------------------------------
 
@@ -142,77 +146,108 @@ class QuasiLinearLoop:
         return Gains(1.0 + 0j, None if pid is None else pid.f_k * pid.k_p, None if pid is None else 1.0, 1.0,
                      self.plant.valve, 0.0, 0.0)
 
-    def respond(self, omega: float, gains: Gains, error_amplitude_m: float | None, command: complex = 0j,
-                injection: complex = 0j) -> tuple[dict, complex]:
-        """Phasors of the loop linearized at `gains` (the PID's at `error_amplitude_m`, None: small signal),
-        driven by the command phasor X_c (m, after the limiter) and a current phasor added to the
-        controller's output (A); and the loop gain at the plant input."""
-        ss = self.plant.state_space_at(gains.valve, gains.seal_damping_n_s_m, gains.bearing_damping_n_m_s)
-        g = dict(zip(ss.output_names, sampled_response(ss.a, ss.b[:, 0], ss.c, ss.d[:, 0], self.h, [omega],
-                                                       self.delay)[:, 0]))
-        c = self.controller.linear_response(np.array([omega]), error_amplitude_m=error_amplitude_m)
+    def plant_response(self, omega, gains: Gains) -> dict:
+        """The sampled plant's outputs (OUTPUTS then AMPLITUDE_OUTPUTS, per A of coil current demand) at
+        each omega (rad/s, an array (k,)), linearized at `gains` (fields numbers, or one per omega): name
+        -> complex array (k,)."""
+        ss = self._with_amplitudes
+        a = self.plant.a_at_many(gains.valve, gains.seal_damping_n_s_m, gains.bearing_damping_n_m_s)
+        sampled = SampledPlant.of(a, ss.b[:, 0], self.h, self.delay)
+        return dict(zip(ss.output_names, sampled.response(ss.c, ss.d[:, 0], omega)))
+
+    def respond(self, omega, gains: Gains, error_amplitude_m, command=0j, injection=0j) -> tuple[dict, np.ndarray]:
+        """Phasors of the loop linearized at `gains` (the PID's at `error_amplitude_m`, m; None: small
+        signal), driven by the command phasor X_c (m, after the limiter) and a current phasor added to the
+        controller's output (A); and the loop gain at the plant input.  At each omega (rad/s, an array
+        (k,)); the gains, amplitude and drives numbers or one per omega; the results arrays (k,)."""
+        omega = np.atleast_1d(np.asarray(omega, float))
+        g = self.plant_response(omega, gains)
+        c = self.controller.linear_response(omega, error_amplitude_m=error_amplitude_m)
         k, n_s = self.current_per_metre, gains.current
-        loop = complex(k * n_s * (c.error[0] * g["x_p"] + c.load_pressure[0] * g["p_load"]))
-        demand = (k * (c.error[0] + c.command[0]) * command + injection) / (1.0 + loop)
-        out = {name: g[name] * n_s * demand for name in ss.output_names}
-        out.update(x_c=command, error=command - out["x_p"], current=demand, current_controller=demand - injection)
+        loop = k * n_s * (c.error * g["x_p"] + c.load_pressure * g["p_load"])
+        demand = (k * (c.error + c.command) * command + injection) / (1.0 + loop)
+        out = {name: g[name] * n_s * demand for name in g}
+        x_c = np.broadcast_to(np.asarray(command, complex), omega.shape)
+        out.update(x_c=x_c, error=x_c - out["x_p"], current=demand, current_controller=demand - injection)
         return out, loop
 
-    def gains_at(self, amps: Amplitudes, command_gain: complex = 1.0 + 0j) -> Gains:
-        """The describing functions at a set of amplitudes."""
+    def gains_at(self, amps: Amplitudes, command_gain=1.0 + 0j) -> Gains:
+        """The describing functions at a set of amplitudes (numbers, or arrays of one shape: so are the
+        gains, command_gain broadcast to it)."""
         hyd, pid, load = self.hydraulics, self._pid, self.load
         p_a, p_b = self.plant.rest_pressures
+        shape = np.shape(amps.error_m)
         bearing = (friction(amps.gimbal_rate_rad_s, load.bearing_torque, load.bearing_breakaway_ratio,
                             load.bearing_stribeck_velocity, load.bearing_coulomb_velocity)
-                   if load.bearing_torque > 0.0 else 0.0)
-        return Gains(command_gain,
-                     None if pid is None else float(gain_band(amps.error_m, pid.k_p, pid.f_k, pid.e_n_m)),
-                     None if pid is None or pid.taper_a_m is None else float(error_taper(amps.error_m, pid.taper_a_m,
-                                                                                           pid.taper_b_m)),
-                     float(current_saturation(amps.current_a, hyd)),
+                   if load.bearing_torque > 0.0 else np.zeros(shape))
+        return Gains(np.broadcast_to(np.asarray(command_gain, complex), shape),
+                     None if pid is None else gain_band(amps.error_m, pid.k_p, pid.f_k, pid.e_n_m),
+                     None if pid is None or pid.taper_a_m is None else error_taper(amps.error_m, pid.taper_a_m,
+                                                                                     pid.taper_b_m),
+                     current_saturation(amps.current_a, hyd),
                      valve(amps.spool, amps.load_pressure_pa, amps.load_pressure_phase_rad, hyd, p_a, p_b),
-                     float(seal_friction(amps.rod_velocity_m_s, hyd)), float(bearing))
+                     seal_friction(amps.rod_velocity_m_s, hyd), bearing)
 
     @staticmethod
     def amplitudes_of(phasors: dict) -> Amplitudes:
-        """The amplitudes the describing functions read, from the loop's phasors."""
+        """The amplitudes the describing functions read, from the loop's phasors (numbers or arrays)."""
         spool, p_l = phasors["spool"], phasors["p_load"]
-        phase = float(np.angle(p_l / spool)) if abs(spool) > 0.0 and abs(p_l) > 0.0 else 0.5 * np.pi
-        return Amplitudes(abs(phasors["x_c"]), abs(phasors["error"]), abs(phasors["current"]), abs(spool), abs(p_l),
-                          phase, abs(phasors["rod_velocity"]), abs(phasors["gimbal_rate"]))
+        both = (np.abs(spool) > 0.0) & (np.abs(p_l) > 0.0)
+        phase = np.where(both, np.angle(p_l / np.where(both, spool, 1.0)), 0.5 * np.pi)
+        return Amplitudes(np.abs(phasors["x_c"]), np.abs(phasors["error"]), np.abs(phasors["current"]), np.abs(spool),
+                          np.abs(p_l), phase, np.abs(phasors["rod_velocity"]), np.abs(phasors["gimbal_rate"]))
 
     # ---- the balance --------------------------------------------------------------------------------
 
     def balance(self, omega: float, command_m: float = 0.0, injection_a: float = 0.0) -> Balance:
         """The loop at omega (rad/s) balanced under a command sine of amplitude command_m (m, before the
         rate limiter) and/or a current sine injection_a (A) added to the controller's output."""
-        command_gain = complex(rate_limiter(command_m, omega, self.rate_limit)) if command_m > 0.0 else 1.0 + 0j
-        x_c = command_gain * command_m
-        gains = self.small_signal_gains()
-        phasors, _ = self.respond(omega, gains, None, x_c, injection_a)
-        amps = self.amplitudes_of(phasors)
-        relax, iterations, change, best = 0, 0, np.inf, np.inf
-        stalled = 0
-        while iterations < MAX_ITERATIONS:
-            iterations += 1
-            gains = self.gains_at(amps, command_gain)
-            phasors, _ = self.respond(omega, gains, amps.error_m, x_c, injection_a)
-            new = self.amplitudes_of(phasors)
-            change = amplitude_change(amps, new)
-            if change < BALANCE_TOL:
-                amps = new
+        return self.balance_many(omega, command_m, injection_a)[0]
+
+    def balance_many(self, omega, command_m=0.0, injection_a=0.0) -> tuple[Balance, ...]:
+        """`balance` at each of omega (rad/s, an array), command_m (m) and injection_a (A) numbers or one
+        per omega.  The frequencies iterate together, each with its own relaxation, stall count and
+        convergence, and a converged one stops changing: each balance is the one found alone.
+
+        The iteration: from the small-signal loop's amplitudes, the describing functions at the amplitudes
+        give the loop's new ones; it ends when they change by less than BALANCE_TOL, else steps a fraction
+        RELAXATION[level] towards them (geometrically), the level rising when 20 iterations in a row do not
+        bring the change 0.1 % below its smallest yet."""
+        omega = np.atleast_1d(np.asarray(omega, float))
+        command = np.broadcast_to(np.asarray(command_m, float), omega.shape)
+        injection = np.broadcast_to(np.asarray(injection_a, float), omega.shape)
+        command_gain = np.asarray(rate_limiter(command, omega, self.rate_limit), complex)  # 1 with no command
+        x_c = command_gain * command
+        amps = self.amplitudes_of(self.respond(omega, self.small_signal_gains(), None, x_c, injection)[0])
+        level, stalled = np.zeros(omega.shape, int), np.zeros(omega.shape, int)
+        change, best = np.full(omega.shape, np.inf), np.full(omega.shape, np.inf)
+        iterations, done = np.zeros(omega.shape, int), np.zeros(omega.shape, bool)
+        for iteration in range(1, MAX_ITERATIONS + 1):
+            live = np.flatnonzero(~done)
+            if live.size == 0:
                 break
-            if change < best * 0.999:
-                best, stalled = change, 0
-            else:
-                stalled += 1
-                if stalled >= 20 and relax + 1 < len(RELAXATION):
-                    relax, stalled, best = relax + 1, 0, change
-            amps = relaxed_step(amps, new, RELAXATION[relax])
+            old = take(amps, live)
+            gains = self.gains_at(old, command_gain[live])
+            new = self.amplitudes_of(self.respond(omega[live], gains, old.error_m, x_c[live], injection[live])[0])
+            iterations[live] = iteration
+            change[live] = now = amplitude_change(old, new)
+            converged = now < BALANCE_TOL
+            shrank = now < best[live] * 0.999
+            stall = np.where(shrank, 0, stalled[live] + 1)
+            slower = ~shrank & (stall >= 20) & (level[live] + 1 < len(RELAXATION))
+            level[live] += slower
+            stalled[live] = np.where(slower, 0, stall)
+            best[live] = np.where(shrank | slower, now, best[live])
+            stepped = relaxed_step(old, new, np.asarray(RELAXATION)[level[live]])
+            amps = put(put(amps, live, stepped), live[converged], take(new, converged))
+            done[live] = converged
         gains = self.gains_at(amps, command_gain)
-        phasors, loop = self.respond(omega, gains, amps.error_m, x_c, injection_a)
-        return Balance(float(omega), self.amplitudes_of(phasors), gains, phasors, loop, iterations, change < BALANCE_TOL,
-                       float(change))
+        phasors, loop = self.respond(omega, gains, amps.error_m, x_c, injection)
+        final = self.amplitudes_of(phasors)
+        return tuple(Balance(float(w), entry(final, k), entry(gains, k),
+                             {name: complex(v[k]) for name, v in phasors.items()}, complex(loop[k]),
+                             int(iterations[k]), bool(change[k] < BALANCE_TOL), float(change[k]))
+                     for k, w in enumerate(omega))
 
     def channels(self, omega, command_m, injection_a=None) -> tuple[dict, tuple[Balance, ...], tuple[Balance, ...]]:
         """The sweep's channels over omega (rad/s) from the balanced loop: command_m (m, before the limiter;
@@ -221,14 +256,10 @@ class QuasiLinearLoop:
         sine injection_a (A, a scalar or one per omega) when given, else at the command's balance.
         Returns the channels and the command's and the injection's balances."""
         omega = np.atleast_1d(np.asarray(omega, float))
-        command = np.broadcast_to(np.asarray(command_m, float), omega.shape)
-        driven = tuple(self.balance(float(w), float(a)) for w, a in zip(omega, command))
+        driven = self.balance_many(omega, command_m)
         x_p = np.array([b.phasors["x_p"] / b.phasors["x_c"] for b in driven])
         x_l1 = np.array([b.phasors["x_l1"] / b.phasors["x_c"] for b in driven])
-        injected = ()
-        if injection_a is not None:
-            current = np.broadcast_to(np.asarray(injection_a, float), omega.shape)
-            injected = tuple(self.balance(float(w), 0.0, float(i)) for w, i in zip(omega, current))
+        injected = () if injection_a is None else self.balance_many(omega, 0.0, injection_a)
         direct = np.array([b.loop_gain for b in (injected or driven)])
         out = {"x_p": x_p, "x_l1": x_l1, "structural": x_l1 / x_p, "open_loop": x_p / (1.0 - x_p),
                "open_loop_direct": direct}
@@ -238,24 +269,53 @@ class QuasiLinearLoop:
         """The loop gain at the plant input over omega (rad/s), each frequency balanced under the command
         sine of amplitude command_m (m, before the rate limiter; a scalar or one per omega): the loop a
         margin is read from at that command amplitude."""
-        omega = np.atleast_1d(np.asarray(omega, float))
-        command = np.broadcast_to(np.asarray(command_m, float), omega.shape)
-        return np.array([self.balance(float(w), float(a)).loop_gain for w, a in zip(omega, command)])
+        return np.array([b.loop_gain for b in self.balance_many(omega, command_m)])
 
 
 _MAGNITUDES = ("command_m", "error_m", "current_a", "spool", "load_pressure_pa", "rod_velocity_m_s", "gimbal_rate_rad_s")
 
 
-def amplitude_change(old: Amplitudes, new: Amplitudes) -> float:
-    """The largest relative change of an amplitude (log ratio), or of the valve's phase (rad)."""
-    logs = [abs(np.log(max(getattr(new, k), _FLOOR) / max(getattr(old, k), _FLOOR))) for k in _MAGNITUDES]
-    turn = abs(np.angle(np.exp(1j * (new.load_pressure_phase_rad - old.load_pressure_phase_rad))))
-    return float(max(max(logs), turn))
+def amplitude_change(old: Amplitudes, new: Amplitudes):
+    """The largest relative change of an amplitude (log ratio), or of the valve's phase (rad); one per
+    entry of batched amplitudes."""
+    logs = [np.abs(np.log(np.maximum(getattr(new, k), _FLOOR) / np.maximum(getattr(old, k), _FLOOR)))
+            for k in _MAGNITUDES]
+    turn = np.abs(np.angle(np.exp(1j * (new.load_pressure_phase_rad - old.load_pressure_phase_rad))))
+    return np.maximum(np.max(logs, axis=0), turn)
 
 
-def relaxed_step(old: Amplitudes, new: Amplitudes, step: float) -> Amplitudes:
-    """A geometric step from old towards new (the phase along the shorter arc)."""
-    values = {k: float(np.exp((1.0 - step) * np.log(max(getattr(old, k), _FLOOR))
-                              + step * np.log(max(getattr(new, k), _FLOOR)))) for k in _MAGNITUDES}
+def relaxed_step(old: Amplitudes, new: Amplitudes, step) -> Amplitudes:
+    """A geometric step from old towards new (the phase along the shorter arc); `step` a number or one per
+    entry of batched amplitudes."""
+    values = {k: np.exp((1.0 - step) * np.log(np.maximum(getattr(old, k), _FLOOR))
+                        + step * np.log(np.maximum(getattr(new, k), _FLOOR))) for k in _MAGNITUDES}
     turn = np.angle(np.exp(1j * (new.load_pressure_phase_rad - old.load_pressure_phase_rad)))
-    return Amplitudes(**values, load_pressure_phase_rad=float(old.load_pressure_phase_rad + step * turn))
+    return Amplitudes(**values, load_pressure_phase_rad=old.load_pressure_phase_rad + step * turn)
+
+
+# ---- batched records (Amplitudes, Gains, ValveGains with array fields) -------------------------------
+
+def take(record, index):
+    """The entries `index` of a batched record (its fields arrays, nested records or None)."""
+    return type(record)(**{k: v if v is None else take(v, index) if is_dataclass(v) else v[index]
+                           for k, v in vars(record).items()})
+
+
+def put(record, index, part):
+    """A copy of a batched record with its entries `index` those of `part`."""
+    def replaced(v, p):
+        if v is None:
+            return None
+        if is_dataclass(v):
+            return put(v, index, p)
+        out = np.array(v)
+        out[index] = p
+        return out
+
+    return type(record)(**{k: replaced(v, getattr(part, k)) for k, v in vars(record).items()})
+
+
+def entry(record, k: int):
+    """Entry k of a batched record, its fields Python numbers."""
+    return type(record)(**{name: v if v is None else entry(v, k) if is_dataclass(v) else v[k].item()
+                           for name, v in vars(record).items()})

@@ -145,17 +145,16 @@ def amplitude_loop(setup: Setup, amplitude_deg: float, point: OperatingPoint | N
     gain band and taper, current limit, orifice law, friction, rate limit), at the operating `point`
     (default mid-stroke); `injected`: balanced instead under the current sine a current-injection
     measurement at that amplitude applies (command off; balance.injection_amplitude), the like of a
-    `--measure` sweep.  Exact at any omega (one balance per frequency, some 20 ms each), tabulated on
-    AMPLITUDE_POINTS frequencies."""
+    `--measure` sweep.  Exact at any omega (one balance per frequency, the frequencies of a call balanced
+    together), tabulated on AMPLITUDE_POINTS frequencies."""
     loop = QuasiLinearLoop(setup, linear_plant(setup.plant, setup.hydraulics, point=point))
     amplitude_rad, arm = np.radians(amplitude_deg), setup.plant.arm
     command_m = gimbal_sine_fundamental(amplitude_rad, arm)
     current_a = injection_amplitude(arm, amplitude_rad, setup.current_per_metre)
 
     def evaluate(w):
-        w = np.atleast_1d(np.asarray(w, float))
         if injected:
-            return np.array([loop.balance(float(x), 0.0, current_a).loop_gain for x in w])
+            return np.array([b.loop_gain for b in loop.balance_many(w, 0.0, current_a)])
         return loop.loop_gain(w, command_m)
 
     w = model_grid(lowest_rad_s, setup.config.simulation.control_period, AMPLITUDE_POINTS)
