@@ -1,7 +1,8 @@
 """The batched harmonic balance (linear.balance.QuasiLinearLoop.balance_many) and its parts against the
 one-frequency forms: balance_many per frequency against balance, the stacked plant (LinearPlant.a_at_many)
 against a_at, the stacked matrix exponential (linear.loop.expm) against scipy.linalg.expm, a stack of
-sampled plants against each one alone.
+sampled plants against each one alone, the batched undriven loop (linear.limitcycle) against one
+frequency.
 
 Tolerance of the balances, 1e-8 relative: both run the same iteration per frequency, so they differ only
 by the rounding of the batched linear algebra (the stack's one balancing similarity and squaring count,
@@ -20,7 +21,14 @@ from engine_gimbal.hydraulics.describing import ValveGains
 from engine_gimbal.sim.config import Setting
 from engine_gimbal.sim.frequency.sweep import DEFAULT_FREQUENCIES
 from engine_gimbal.sim.linear import balance as balance_module
-from engine_gimbal.sim.linear.balance import QuasiLinearLoop, gimbal_sine_fundamental, injection_amplitude
+from engine_gimbal.sim.linear.balance import (
+    QuasiLinearLoop,
+    entry,
+    gimbal_sine_fundamental,
+    injection_amplitude,
+    take,
+)
+from engine_gimbal.sim.linear.limitcycle import undriven, undriven_many
 from engine_gimbal.sim.linear.linearize import linear_plant
 from engine_gimbal.sim.linear.loop import SampledPlant, expm
 from engine_gimbal.sim.plant.setup import load_setup
@@ -170,3 +178,20 @@ def test_a_stack_of_sampled_plants_evaluates_each_at_its_frequency(paper, delay_
     alone = np.column_stack([SampledPlant.of(m, ss.b[:, 0], h, delay_cycles * h).response(ss.c, ss.d[:, 0], [w])
                              for m, w in zip(a, omega)])
     np.testing.assert_allclose(stacked, alone, rtol=1e-10, atol=0.0)
+
+
+def test_undriven_many_is_undriven_at_each_frequency(paper):
+    """The limit-cycle search's loop at a fixed error sine, batched over frequency: from the small signal
+    against `undriven`, and from the gains of the amplitude below (the search's warm start) against the
+    same start one frequency at a time."""
+    omega, error = np.array([5.0, 53.0, 90.0, 300.0]), 2e-4
+    values, gains, amps = undriven_many(paper, omega, error)
+    for k, w in enumerate(omega):
+        value, gain, amp = undriven(paper, float(w), error)
+        assert _relative(values[k], value) < REL
+        assert all(_relative(x, y) < REL for x, y in zip(entry(amps, k).as_dict().values(), amp.as_dict().values()))
+        assert _relative(entry(gains, k).valve.flow_gain, gain.valve.flow_gain) < REL
+    warm, _, _ = undriven_many(paper, omega, 3 * error, gains)
+    for k in range(len(omega)):
+        alone, _, _ = undriven_many(paper, omega[k:k + 1], 3 * error, take(gains, [k]))
+        assert _relative(warm[k], alone[0]) < REL

@@ -24,9 +24,11 @@ from engine_gimbal.sim.linear.balance import (
     Gains,
     QuasiLinearLoop,
     amplitude_change,
+    entry,
+    put,
     relaxed_step,
+    take,
 )
-from engine_gimbal.sim.linear.loop import sampled_response
 
 OMEGA_GRID = (1.0, 500.0, 48)  # rad/s: lowest, highest, points (log spaced), capped below the Nyquist limit
 ERROR_GRID = (1e-6, 3e-2, 40)  # m: smallest, largest error amplitude, points (log spaced)
@@ -49,38 +51,52 @@ class LimitCycle:
                 **self.amplitudes.as_dict(), **self.gains.as_dict()}
 
 
-def undriven(loop: QuasiLinearLoop, omega: float, error_m: float, start: Gains | None = None
-             ) -> tuple[complex, Gains, Amplitudes]:
-    """The loop gain L at the plant input with an error sine of amplitude error_m (m) and no command,
-    its plant-side describing functions balanced (current limit, valve, frictions) at the amplitudes that
-    error produces; from `start` (default: the small signal).  Returns (L, gains, amplitudes)."""
-    gains = start or loop.small_signal_gains()
-    amps = None
-    for _ in range(INNER_ITERATIONS):
-        new, out = _homogeneous(loop, omega, error_m, gains)
-        if amps is not None and amplitude_change(amps, new) < BALANCE_TOL:
-            amps = new
+def undriven(loop: QuasiLinearLoop, omega: float, error_m: float) -> tuple[complex, Gains, Amplitudes]:
+    """The loop gain L at the plant input with an error sine of amplitude error_m (m) and no command at
+    omega (rad/s), its plant-side describing functions balanced (current limit, valve, frictions) at the
+    amplitudes that error produces, from the small signal.  Returns (L, gains, amplitudes)."""
+    values, gains, amps = undriven_many(loop, omega, error_m)
+    return complex(values[0]), entry(gains, 0), entry(amps, 0)
+
+
+def undriven_many(loop: QuasiLinearLoop, omega, error_m, start: Gains | None = None
+                  ) -> tuple[np.ndarray, Gains, Amplitudes]:
+    """`undriven` at each of omega (rad/s, an array (k,)), error_m (m) a number or one per omega, from the
+    gains `start` (one per omega; default: the small signal).  The frequencies iterate together, a
+    converged one (amplitudes changing by less than BALANCE_TOL) keeping its gains.  Returns L (k,) and
+    the gains and amplitudes, arrays (k,)."""
+    omega = np.atleast_1d(np.asarray(omega, float))
+    error = np.broadcast_to(np.asarray(error_m, float), omega.shape)
+    amps, _ = _homogeneous(loop, omega, error, loop.small_signal_gains() if start is None else start)
+    gains = loop.gains_at(amps)
+    done = np.zeros(omega.shape, bool)
+    for _ in range(INNER_ITERATIONS - 1):
+        live = np.flatnonzero(~done)
+        if live.size == 0:
             break
-        amps = new if amps is None else relaxed_step(amps, new, 0.5)
-        gains = loop.gains_at(amps)
-    new, out = _homogeneous(loop, omega, error_m, gains)
-    return out, gains, new
+        old = take(amps, live)
+        new, _ = _homogeneous(loop, omega[live], error[live], take(gains, live))
+        converged = amplitude_change(old, new) < BALANCE_TOL
+        stepped = relaxed_step(old, new, 0.5)
+        amps = put(put(amps, live, stepped), live[converged], take(new, converged))
+        gains = put(gains, live[~converged], loop.gains_at(take(stepped, ~converged)))
+        done[live] = converged
+    new, values = _homogeneous(loop, omega, error, gains)
+    return values, gains, new
 
 
-def _homogeneous(loop: QuasiLinearLoop, omega: float, error_m: float, gains: Gains) -> tuple[Amplitudes, complex]:
-    """The amplitudes an error phasor error_m (real) produces through the controller and the plant at
-    `gains`, and the loop gain there."""
-    ss = loop.plant.state_space_at(gains.valve, gains.seal_damping_n_s_m, gains.bearing_damping_n_m_s)
-    g = dict(zip(ss.output_names, sampled_response(ss.a, ss.b[:, 0], ss.c, ss.d[:, 0], loop.h, [omega],
-                                                   loop.delay)[:, 0]))
-    c = loop.controller.linear_response(np.array([omega]), error_amplitude_m=error_m)
+def _homogeneous(loop: QuasiLinearLoop, omega: np.ndarray, error_m: np.ndarray, gains: Gains
+                 ) -> tuple[Amplitudes, np.ndarray]:
+    """The amplitudes error phasors error_m (real, m) produce through the controller and the plant at
+    `gains`, and the loop gain there, at each omega (rad/s): arrays (k,)."""
+    g = loop.plant_response(omega, gains)
+    c = loop.controller.linear_response(omega, error_amplitude_m=error_m)
     k, n_s = loop.current_per_metre, gains.current
-    ce, cp = c.error[0], c.load_pressure[0]
-    current = k * ce * error_m / (1.0 + k * n_s * cp * g["p_load"])  # the pressure feedback closes around the plant
-    phasors = {name: g[name] * n_s * current for name in ss.output_names}
-    phasors.update(x_c=0j, error=error_m + 0j, current=current)
-    amps = loop.amplitudes_of(phasors)
-    return amps, complex(k * n_s * (ce * g["x_p"] + cp * g["p_load"]))
+    # the pressure feedback closes around the plant
+    current = k * c.error * error_m / (1.0 + k * n_s * c.load_pressure * g["p_load"])
+    phasors = {name: g[name] * n_s * current for name in g}
+    phasors.update(x_c=np.zeros(omega.shape, complex), error=error_m + 0j, current=current)
+    return loop.amplitudes_of(phasors), k * n_s * (c.error * g["x_p"] + c.load_pressure * g["p_load"])
 
 
 def _crossings(omega: np.ndarray, values: np.ndarray) -> list[int]:
@@ -99,10 +115,9 @@ def limit_cycles(loop: QuasiLinearLoop, omega_grid=None, error_grid=None) -> tup
     omega = np.geomspace(lo, min(hi, 0.9 * nyquist), n) if omega_grid is None else np.asarray(omega_grid, float)
     errors = np.geomspace(*ERROR_GRID[:2], ERROR_GRID[2]) if error_grid is None else np.asarray(error_grid, float)
     table = np.empty((len(errors), len(omega)), complex)
-    for j, w in enumerate(omega):
-        gains = None
-        for i, e in enumerate(errors):
-            table[i, j], gains, _ = undriven(loop, float(w), float(e), gains)
+    gains = None  # each frequency's balance at one error amplitude starts from its own at the one below
+    for i, e in enumerate(errors):
+        table[i], gains, _ = undriven_many(loop, omega, float(e), gains)
     found = []
     for i in range(len(errors) - 1):
         for k in _crossings(omega, table[i]):
