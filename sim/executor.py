@@ -137,19 +137,36 @@ class Threads:
 
 class Processes:
     """Jobs on up to `workers` spawned worker processes: for jobs that hold the GIL.  Progress moves as
-    jobs finish.  `env`: environment variables the workers start with (such as one BLAS thread each)."""
+    jobs finish.  `env`: environment variables the workers start with (such as one BLAS thread each).
+    `persistent`: keep the workers from one `map` to the next until `close()` (a caller that maps many
+    small batches, such as a search's generations, then pays the interpreters' start-up and its
+    per-process caches once); otherwise each `map` starts and ends its own."""
 
-    def __init__(self, workers: int, env: dict[str, str] | None = None):
+    def __init__(self, workers: int, env: dict[str, str] | None = None, persistent: bool = False):
         self.workers = max(int(workers), 1)
         self.env = dict(env or {})
+        self.persistent = persistent
+        self._pool = None
 
     def map(self, jobs: Sequence[Job], progress: Progress | None = None) -> list:
         tracker = _Tracker(jobs, progress)
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(self.workers, max(len(jobs), 1)), mp_context=context) as pool:
+        if self.persistent:
+            if self._pool is None:
+                self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=context)
             with _environment(self.env):  # the workers are spawned by the submits
+                futures = [self._pool.submit(job, _quiet) for job in jobs]
+            return _collect(futures, tracker)
+        with ProcessPoolExecutor(max_workers=min(self.workers, max(len(jobs), 1)), mp_context=context) as pool:
+            with _environment(self.env):
                 futures = [pool.submit(job, _quiet) for job in jobs]
             return _collect(futures, tracker)
+
+    def close(self) -> None:
+        """End the persistent workers (nothing to do otherwise)."""
+        if self._pool is not None:
+            self._pool.shutdown(cancel_futures=True)
+            self._pool = None
 
     def stream(self, jobs: Sequence[Job]) -> Iterator[Outcome]:
         """The workers ignore SIGINT (Ctrl-C reaches the whole process group): the parent stops the study,

@@ -203,10 +203,21 @@ def run(args) -> int:
     say(f"{len(space.free)} free parameters, {len(samples)} plant{'s' if len(samples) > 1 else ''}; start objective "
         f"{start.objective:.4f} ({'feasible' if start.feasible else 'infeasible'})")
     workers = args.workers or machine_workers()
-    executor = Processes(workers, env=ONE_BLAS_THREAD) if workers > 1 else Inline()
+    executor = Processes(workers, env=ONE_BLAS_THREAD, persistent=True) if workers > 1 else Inline()
+    try:
+        return _tune(args, problem, setup, executor, start, name, tol, search_settings, out, say)
+    finally:
+        if hasattr(executor, "close"):
+            executor.close()
+
+
+def _tune(args, problem, setup, executor, start, name, tol, search_settings, out, say) -> int:
+    """The search, the overlay, the verification and the outputs (the executor open)."""
+    specs, samples, sets = problem.specs, problem.samples, problem.sets
+    model, config, preset = problem.model, problem.config, problem.preset
     t0 = time.perf_counter()
     result = search(problem, executor, search_settings, say)
-    tuned = space.values(result.unit)
+    tuned = problem.space.values(result.unit)
     header = _provenance(args, problem, tol, result, search_settings, preset)
     with staged_folder(out) as stage:
         overlay = stage / FILES[0]
@@ -224,8 +235,6 @@ def run(args) -> int:
         write_atomic(stage / FILES[1], dumps(doc))
         save_figure(_figure(problem, setup, result, verification, name), stage / FILES[2])
         write_atomic(stage / FILES[3], report_markdown(doc, FILES[2]))
-    if hasattr(executor, "close"):
-        executor.close()
     sys.stdout.write(dumps(doc) if args.json else summary_text(doc))
     print(f"wrote {out}/{', '.join(FILES)}", file=sys.stderr if args.json else sys.stdout)
     nominal = verification.designs["tuned"][0]

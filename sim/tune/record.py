@@ -86,7 +86,7 @@ def verification_dict(v: Verification) -> dict:
 
 def search_dict(result: SearchResult, settings) -> dict:
     stages = result.history.stages
-    return {"method": "differential evolution (scipy, best1bin, Sobol start, deferred updating) + compass search",
+    return {"method": "differential evolution (scipy, best1bin, Latin hypercube start, deferred updating) + compass search",
             "seed": settings.seed, "popsize": settings.popsize, "generations_limit": settings.generations,
             "generations": result.generations, "tol": settings.tol, "polish_budget": settings.polish_evaluations,
             "evaluations": result.evaluations, "evaluations_de": stages.count("de"),

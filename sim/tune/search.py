@@ -2,8 +2,9 @@
 every candidate assessed on the project's executor (one job per chunk of a generation or of a polish
 step; a job never starts a pool of its own).
 
-Differential evolution (scipy.optimize.differential_evolution: best1bin, Sobol initial population with
-the start design as its first member, `updating="deferred"` so that a whole generation is assessed at
+Differential evolution (scipy.optimize.differential_evolution: best1bin, a Latin-hypercube initial
+population of exactly popsize x d members -- a Sobol one would round up to a power of 2 -- with the start
+design as its first member, `updating="deferred"` so that a whole generation is assessed at
 once) finds the basin; the compass search (Kolda, Lewis and Torczon, SIAM Review 45, 2003) then tries
 u +- s e_i for every parameter at once, moves to the best improvement, halves s when none improves, and
 stops at s < POLISH_MIN_STEP or at its budget.  The result is the best feasible candidate seen (or the
@@ -110,7 +111,7 @@ def search(problem: Problem, executor: Executor, settings: SearchSettings = Sear
     with warnings.catch_warnings():  # scipy: "differential_evolution: the 'workers' keyword has overridden updating"
         warnings.simplefilter("ignore", UserWarning)
         differential_evolution(lambda u: 0.0, [(0.0, 1.0)] * d, strategy="best1bin", maxiter=settings.generations,
-                               popsize=settings.popsize, tol=settings.tol, seed=settings.seed, init="sobol",
+                               popsize=settings.popsize, tol=settings.tol, seed=settings.seed, init="latinhypercube",
                                x0=problem.space.start_unit, polish=False, updating="deferred", workers=workers,
                                callback=callback)
     de_evaluations = len(history.assessments)
