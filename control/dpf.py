@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import positive
+from ._checks import non_negative, positive
 from .derivative import derivative_sos
 from .sos import SosFilter
 
@@ -25,13 +25,14 @@ __all__ = ["DpfParams", "DynamicPressureFeedback"]
 
 @dataclass(frozen=True)
 class DpfParams:
-    """k_dpf_m_per_pa: K_dpf (m/Pa, > 0). tau_s: high-pass time constant tau (s, > 0)."""
+    """k_dpf_m_per_pa: K_dpf (m/Pa, >= 0; 0 is the feedback switched off). tau_s: high-pass time constant
+    tau (s, > 0)."""
 
     k_dpf_m_per_pa: float
     tau_s: float
 
     def __post_init__(self):
-        positive(self.k_dpf_m_per_pa, "k_dpf_m_per_pa", " m/Pa")
+        non_negative(self.k_dpf_m_per_pa, "k_dpf_m_per_pa", " m/Pa")
         positive(self.tau_s, "tau_s", " s")
 
 

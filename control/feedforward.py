@@ -47,13 +47,14 @@ __all__ = [
 
 @dataclass(frozen=True)
 class VelocityFeedforwardParams:
-    """Eq. 27: k_f_s = K_f (s), tau_s = differentiator filter time constant (s, >= 0)."""
+    """Eq. 27: k_f_s = K_f (s, >= 0; 0 is the feedforward switched off), tau_s = differentiator filter time
+    constant (s, >= 0)."""
 
     k_f_s: float
     tau_s: float
 
     def __post_init__(self):
-        positive(self.k_f_s, "k_f_s", " s")
+        non_negative(self.k_f_s, "k_f_s", " s")
         non_negative(self.tau_s, "tau_s", " s")
 
 

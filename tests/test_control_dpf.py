@@ -53,7 +53,7 @@ def test_vectorized_equals_scalar_runs():
 def test_bad_parameters():
     with pytest.raises(ParameterError, match="tau_s must be > 0 s, got 0"):
         DpfParams(5e-10, 0.0)
-    with pytest.raises(ParameterError, match="k_dpf_m_per_pa must be > 0 m/Pa, got -1e-10"):
+    with pytest.raises(ParameterError, match="k_dpf_m_per_pa must be >= 0 m/Pa, got -1e-10"):
         DpfParams(-1e-10, 0.05)
 
 

@@ -91,8 +91,8 @@ def test_vectorized_equals_scalar_runs(make):
 
 
 def test_bad_parameters():
-    with pytest.raises(ParameterError, match="k_f_s must be > 0 s, got 0"):
-        VelocityFeedforwardParams(k_f_s=0.0, tau_s=0.002)
+    with pytest.raises(ParameterError, match="k_f_s must be >= 0 s, got -0.001"):
+        VelocityFeedforwardParams(k_f_s=-0.001, tau_s=0.002)
     with pytest.raises(ParameterError, match="filter_omega_rad_s must be below the Nyquist limit"):
         InverseModelFeedforward(InverseModelParams(20.0, 180.0, INV4.composite_modes, INV4.structural_modes, 4000.0), H)
     with pytest.raises(ParameterError, match=r"composite_modes\[1\] zeta must be > 0, got -0.1"):
@@ -105,3 +105,10 @@ def test_velocity_ideal_response_is_eq27():
     np.testing.assert_array_equal(ff.ideal_response(w), 1j * w * VEL.k_f_s)
     rel = np.abs(ff.frequency_response(w[:2]) / ff.ideal_response(w[:2]) - 1.0)
     assert np.all(rel <= 1.1 * w[:2] * (VEL.tau_s + H / 2))  # the filter approaches it at low frequency
+
+
+def test_zero_gain_is_off():
+    """K_f = 0 (the registry's plausible range starts there): the feedforward's response is exactly zero."""
+    ff = VelocityFeedforward(VelocityFeedforwardParams(k_f_s=0.0, tau_s=0.002), H)
+    assert np.all(ff.frequency_response(np.geomspace(1.0, 3000.0, 20)) == 0.0)
+    assert all(ff.step(np.array([x]))[0] == 0.0 for x in np.linspace(0.0, 0.01, 5))

@@ -107,18 +107,17 @@ def test_space_refuses(free, bounds, fragment):
 
 
 def test_added_structure_starts_neutral():
-    """An added notch (zeros = poles) and an added DPF of next to zero gain leave the start's response as it
-    was (the notch to rounding; the DPF's 1e-12 m/Pa is 1e-4 of the plausible range's top), so the search
-    starts from the start preset's design."""
+    """An added notch (zeros = poles) and an added DPF of zero gain leave the start's response as it was
+    (the notch to rounding), so the search starts from the start preset's design."""
     space = build_space(_control(), "paper", ["pid.k_p"], add_notch=[None], add_dpf=True)
     problem = Problem(None, None, "paper", (), space, (), DEFAULT_FREQUENCIES, 0.5)
     grown = candidate_preset(problem, space.settings(space.start_unit))
-    assert len(grown.notch) == 3 and grown.dpf is not None and grown.dpf.k_dpf_m_per_pa == 1e-12
+    assert len(grown.notch) == 3 and grown.dpf is not None and grown.dpf.k_dpf_m_per_pa == 0.0
     w = np.geomspace(1.0, 3000.0, 50)
     a = build_controller(load_setup(None, None, "paper").preset, dt=1e-3).linear_response(w, inner_band=True)
     b = build_controller(grown, dt=1e-3).linear_response(w, inner_band=True)
     np.testing.assert_allclose(b.error, a.error, rtol=1e-9)
-    assert np.max(np.abs(b.load_pressure)) <= 1e-12
+    assert np.all(b.load_pressure == 0.0)
 
 
 def test_objective_is_the_balanced_spec_check_and_ranks_infeasible_below():
@@ -201,3 +200,27 @@ def test_cli_crossing_spec(tmp_path):
                    "[[point]]\nomega_rad_s = 30.0\nphase_max_deg = 15.0\n")
     assert_bad_input(run_gimbal("tune", "--spec", bad, "--out", tmp_path / "out"), "crossing.toml", "below")
     assert not (tmp_path / "out").exists()
+
+
+def test_cli_small_run_writes_a_loadable_verified_overlay(tmp_path):
+    """A tiny run end to end (one free value, a 4-point grid, two persistent worker processes): the folder
+    holds the overlay, the record, the figure and the report; the record's counts add up; the overlay loads as
+    the configuration's preset with the tuned value; the exit code follows the simulated check."""
+    import json
+
+    out = tmp_path / "tune"
+    r = run_gimbal("tune", "--spec", PLAIN, "--free", "feedforward", "--frequencies", "2,3.14159,15.70796,60",
+                   "--generations", "1", "--popsize", "3", "--polish", "4", "--workers", "2", "--out", out)
+    assert r.returncode in (0, 1), r.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["bode.png", "report.md", "tune.json", "tuned.toml"]
+    doc = json.loads((out / "tune.json").read_text())
+    s = doc["search"]
+    assert s["evaluations"] == s["evaluations_de"] + s["evaluations_polish"] + s["evaluations_robust"] and s["evaluations_de"] >= 3
+    tuned = doc["parameters"][0]["tuned"]
+    assert doc["parameters"][0]["name"] == "control.presets.paper.feedforward.k_f_s" and 0.0 <= tuned <= 0.1
+    loaded = load_setup(None, str(out / "tuned.toml"))
+    assert loaded.preset.name == "paper-tuned" and loaded.preset.feedforward.k_f_s == tuned
+    assert record.file_hash(out / "tuned.toml") == doc["files"]["overlay_sha256"]
+    passed = doc["verification"]["tuned"]["plants"][0]["passed"]["paper actuator, illustrative"]
+    assert r.returncode == (0 if passed and doc["linearized"]["tuned"]["feasible"] else 1)
+    assert "verified by simulated sweeps, tuned" in (out / "tuned.toml").read_text()

@@ -68,8 +68,9 @@ def test_from_far_start(tmp_path):
 
 def test_over_tolerances(tmp_path):
     """Acceptance 3: with the example tolerances, on the same samples, the tuned preset's simulated pass
-    rate of the tightened specification is higher than `paper`'s."""
-    doc = _tune(tmp_path, "--tolerances", TOLERANCES, "--samples", "8")
+    rate of the tightened specification is higher than `paper`'s.  (The README's example runs the default
+    13 free values over 8 samples in 7 minutes; here the PID and feedforward over 4, some 2 minutes.)"""
+    doc = _tune(tmp_path, "--tolerances", TOLERANCES, "--samples", "4", "--free", "pid,feedforward")
     rates = {k: doc["verification"][k]["pass_rate"][TIGHT_NAME] for k in ("start", "tuned")}
-    assert len(doc["verification"]["tuned"]["plants"]) == 9  # the nominal and 8 samples, both designs
+    assert len(doc["verification"]["tuned"]["plants"]) == 5  # the nominal and 4 samples, both designs
     assert rates["tuned"] > rates["start"], rates

@@ -43,7 +43,8 @@ from engine_gimbal.sim.tune.verify import Design, simulate_designs
 
 FILES = ("tuned.toml", "tune.json", "bode.png", "report.md")
 DEFAULT_FREE = "notch,pid,feedforward"
-DEFAULT_SAMPLES = 16  # with --tolerances: plant samples the objective is taken over (and each is simulated twice)
+DEFAULT_SAMPLES = 8  # with --tolerances: plant samples the objective is taken over (each simulated twice); the
+# polish costs one balanced loop per plant and candidate, so 8 keeps a default run under 10 minutes here
 SAMPLE_ORIGIN = "tolerances"
 
 
@@ -78,7 +79,7 @@ def add_parser(sub, presets):
                    help="add a notch section, neutral at the start (zeros = poles), at OMEGA rad/s (default 100); its "
                         "parameters are free; repeatable (default: none)")
     p.add_argument("--add-dpf", action="store_true",
-                   help="add a dynamic pressure feedback of next to zero gain at the start; its gain and time constant are "
+                   help="add a dynamic pressure feedback of zero gain at the start; its gain and time constant are "
                         "free (default: off)")
     p.add_argument("--tolerances", type=Path, default=None, metavar="TOML",
                    help="take the objective over plant samples of this tolerance file (gimbal robust's format), the "

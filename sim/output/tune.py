@@ -60,9 +60,15 @@ def _grid(rows) -> str:
 
 def summary_text(doc: dict) -> str:
     s = doc["search"]
-    head = (f"tuned {doc['inputs']['preset']} -> {doc['name']}: {s['evaluations']} evaluations "
-            f"({s['evaluations_de']} differential evolution in {s['generations']} generations, "
-            f"{s['evaluations_polish']} polish), search {s['wall_time_s']:.0f} s, run {doc['wall_time_s']:.0f} s\n")
+    plants = 1 if doc["inputs"]["tolerances"] is None else doc["inputs"]["tolerances"]["samples"] + 1
+    if plants == 1:
+        stages = f"{s['evaluations_de']} differential evolution in {s['generations']} generations, " \
+                 f"{s['evaluations_polish']} polish"
+    else:
+        stages = (f"{s['evaluations_de']} differential evolution on the nominal plant in {s['generations']} "
+                  f"generations; {s['evaluations_robust']} + {s['evaluations_polish']} polish on all {plants} plants")
+    head = (f"tuned {doc['inputs']['preset']} -> {doc['name']}: {s['evaluations']} evaluations ({stages}), "
+            f"search {s['wall_time_s']:.0f} s, run {doc['wall_time_s']:.0f} s\n")
     feasible = doc["linearized"]["tuned"]["feasible"]
     return (head + ("" if feasible else "  NO FEASIBLE DESIGN FOUND: the tuned design breaks a minimum margin\n")
             + _grid(parameter_rows(doc)) + _grid(result_rows(doc)) + _grid(margin_rows(doc)))

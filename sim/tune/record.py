@@ -14,8 +14,6 @@ import hashlib
 import math
 from pathlib import Path
 
-import numpy as np
-
 from engine_gimbal.sim.config import load_config
 from engine_gimbal.sim.overlay import Overlay
 from engine_gimbal.sim.plant.setup import Setup
@@ -90,8 +88,9 @@ def search_dict(result: SearchResult, settings) -> dict:
             "seed": settings.seed, "popsize": settings.popsize, "generations_limit": settings.generations,
             "generations": result.generations, "tol": settings.tol, "polish_budget": settings.polish_evaluations,
             "evaluations": result.evaluations, "evaluations_de": stages.count("de"),
-            "evaluations_polish": stages.count("polish"), "wall_time_s": result.wall_time_s,
-            "best_stage": stages[int(np.argmax([a.objective for a in result.history.assessments]))]}
+            "evaluations_polish": stages.count("polish"), "evaluations_robust": stages.count("robust"),
+            "global_phase_plants": "nominal" if stages.count("robust") else "all",
+            "wall_time_s": result.wall_time_s, "best_stage": stages[result.index]}
 
 
 def space_dict(problem: Problem, tuned) -> list[dict]:

@@ -9,10 +9,17 @@ once) finds the basin; the compass search (Kolda, Lewis and Torczon, SIAM Review
 u +- s e_i for every parameter at once, moves to the best improvement, halves s when none improves, and
 stops at s < POLISH_MIN_STEP or at its budget.  The result is the best feasible candidate seen (or the
 least infeasible one when none is feasible).  Everything is deterministic in the seed.
+
+Over plant samples (a tolerance file) a candidate costs one balanced loop per plant, so the global
+phase runs on the nominal plant alone (the nominal is one of the samples, and the worst case is never
+above it): it finds the basin.  The ROBUST_STARTS best distinct candidates of that phase are then
+assessed on every plant and the polish climbs the problem's own objective (the worst case or the
+quantile) from the best of them.  The result is chosen among candidates assessed on every plant only.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -26,6 +33,8 @@ from engine_gimbal.sim.tune.objective import AssessJob, Assessment, Problem
 
 POLISH_START_STEP = 0.05  # the compass search's first step, in the unit cube (5 % of each range)
 POLISH_MIN_STEP = 1e-3
+ROBUST_STARTS = 4  # over plant samples: the global phase's best candidates assessed on every plant
+FULL = ("robust", "polish")  # the stages whose candidates were assessed on every plant (with samples)
 
 
 @dataclass(frozen=True)
@@ -54,9 +63,11 @@ class History:
         self.assessments += list(assessments)
         self.stages += [stage] * len(assessments)
 
-    def best(self) -> int:
-        """Index of the best candidate: the highest objective (feasible ones rank first by construction)."""
-        return int(np.argmax([a.objective for a in self.assessments]))
+    def best(self, stages: tuple[str, ...] | None = None) -> int:
+        """Index of the best candidate (of the given stages): the highest objective (feasible ones rank
+        first by construction)."""
+        keep = [k for k, s in enumerate(self.stages) if stages is None or s in stages]
+        return keep[int(np.argmax([self.assessments[k].objective for k in keep]))]
 
     @property
     def elapsed_s(self) -> float:
@@ -65,6 +76,9 @@ class History:
 
 @dataclass(frozen=True)
 class SearchResult:
+    """The best candidate (its unit-cube point, assessment and index in the history) and the counts."""
+
+    index: int
     unit: np.ndarray
     assessment: Assessment
     evaluations: int
@@ -93,10 +107,12 @@ def search(problem: Problem, executor: Executor, settings: SearchSettings = Sear
     history = History()
     d = len(problem.space.free)
     generations = 0
+    sampled = len(problem.samples) > 1
+    nominal = dataclasses.replace(problem, samples=problem.samples[:1], quantile=None) if sampled else problem
 
     def workers(_func, population):
         rows = list(population)
-        found = _assess_many(problem, executor, rows)
+        found = _assess_many(nominal, executor, rows)
         history.add(rows, found, "de")
         return [-a.objective for a in found]
 
@@ -115,16 +131,31 @@ def search(problem: Problem, executor: Executor, settings: SearchSettings = Sear
                                x0=problem.space.start_unit, polish=False, updating="deferred", workers=workers,
                                callback=callback)
     de_evaluations = len(history.assessments)
+    final = None
+    if sampled:
+        order = np.argsort([-a.objective for a in history.assessments])
+        tops = []
+        for k in order:
+            if all(np.max(np.abs(history.units[k] - history.units[j])) > 1e-9 for j in tops):
+                tops.append(int(k))
+            if len(tops) == ROBUST_STARTS:
+                break
+        units = [history.units[k] for k in tops]
+        history.add(units, _assess_many(problem, executor, units), "robust")
+        final = FULL
+        best = history.assessments[history.best(final)]
+        say(f"over {len(problem.samples)} plants: the {len(units)} best nominal designs, best objective "
+            f"{best.objective:.4f}")
     if settings.polish_evaluations > 0:
-        _polish(problem, executor, history, settings.polish_evaluations, say)
-    k = history.best()
-    return SearchResult(history.units[k], history.assessments[k], len(history.assessments), de_evaluations,
+        _polish(problem, executor, history, settings.polish_evaluations, say, final)
+    k = history.best(final)
+    return SearchResult(k, history.units[k], history.assessments[k], len(history.assessments), de_evaluations,
                         generations, history.elapsed_s, history)
 
 
-def _polish(problem: Problem, executor: Executor, history: History, budget: int, say) -> None:
-    """The compass search from the best candidate so far (see the module docstring)."""
-    k = history.best()
+def _polish(problem: Problem, executor: Executor, history: History, budget: int, say, stages=None) -> None:
+    """The compass search from the best candidate so far (of `stages`; see the module docstring)."""
+    k = history.best(stages)
     u, best = history.units[k].copy(), history.assessments[k].objective
     step, spent, d = POLISH_START_STEP, 0, len(u)
     while step >= POLISH_MIN_STEP and spent + 2 * d <= budget:

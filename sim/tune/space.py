@@ -16,7 +16,7 @@ sees each parameter as u in [0, 1].
 
 Structure added by name starts neutral, so the start design is the start preset's: `--add-notch` a
 section with equal zeros and poles (omega_n = omega_d, zeta_n = zeta_d: the identity), `--add-dpf` a
-pressure feedback of next to zero gain.  Its parameters are then free.
+pressure feedback of zero gain.  Its parameters are then free.
 """
 
 from __future__ import annotations
@@ -38,8 +38,7 @@ GROUPS = {
 }
 ADDED_NOTCH = {"zeta_n": 0.4, "zeta_d": 0.4}  # a neutral section (zeros = poles); its frequency is the option's
 ADDED_NOTCH_RAD_S = 100.0  # --add-notch's default frequency: the middle of the 50-200 rad/s structural band
-ADDED_DPF = {"k_dpf_m_per_pa": 1e-12, "tau_s": 0.01}  # next to no feedback (1 um of rod command per MPa; the
-# preset refuses a gain of 0), a 100 rad/s corner below the resonances
+ADDED_DPF = {"k_dpf_m_per_pa": 0.0, "tau_s": 0.01}  # no feedback; a 100 rad/s corner, below the resonances
 ORIGIN = "tune"  # the layer name of a candidate's values (config.Setting.origin)
 LOG_DECADES = 1.0  # a positive range wider than this many decades is searched in log scale
 
