@@ -16,7 +16,8 @@ Usage: python scripts/check_quick_tier.py [--full] [--keep DIR]
 
 Functions whose body is one line on the `def` line itself, and bodies with no executable statement
 (a docstring or `...` only: protocol methods), cannot be told apart from their definition by line
-coverage; they are listed as unchecked rather than guessed.
+coverage; they are listed as unchecked rather than guessed.  So are numba-compiled functions (`@njit`,
+`@jit`: machine code, invisible to coverage.py), whose lines are also left out of the percentages.
 """
 
 from __future__ import annotations
@@ -48,12 +49,25 @@ QUICK_FLOORS = {"sim": 94.0, "control": 97.0, "hydraulics": 97.0}
 FULL_FLOORS = {"sim": 94.5, "control": 97.0, "hydraulics": 97.0}
 
 
+COMPILERS = ("njit", "jit")  # decorators whose functions run as machine code: coverage.py cannot trace them
+
+
 @dataclass(frozen=True)
 class Function:
     name: str  # module:qualname
     path: Path
     def_line: int
     body_lines: range  # the lines of the body after the docstring (may include nested definitions)
+    compiled: bool = False  # numba-compiled (tests/test_kernel.py checks it against the reference loop)
+
+
+def _compiled(node) -> bool:
+    for d in node.decorator_list:
+        target = d.func if isinstance(d, ast.Call) else d
+        name = target.attr if isinstance(target, ast.Attribute) else getattr(target, "id", "")
+        if name in COMPILERS:
+            return True
+    return False
 
 
 def module_name(path: Path) -> str:
@@ -82,7 +96,7 @@ def public_functions(path: Path) -> list[Function]:
     defs = (ast.FunctionDef, ast.AsyncFunctionDef)
     for node in tree.body:
         if isinstance(node, defs) and not node.name.startswith("_"):
-            out.append(Function(f"{mod}:{node.name}", path, node.lineno, _body_lines(node)))
+            out.append(Function(f"{mod}:{node.name}", path, node.lineno, _body_lines(node), _compiled(node)))
         elif isinstance(node, ast.ClassDef) and not node.name.startswith("_"):
             for item in node.body:
                 if isinstance(item, defs) and not item.name.startswith("_"):
@@ -118,7 +132,17 @@ class Lines:
         return 100.0 * sum(len(self.executed[p]) for p in files) / n if n else 100.0
 
 
+def compiled_lines(path: Path) -> set[int]:
+    """The lines of every numba-compiled function of a file (private ones too): left out of the measure."""
+    out: set[int] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and _compiled(node):
+            out |= set(range(node.lineno, node.end_lineno + 1))
+    return out
+
+
 def measured_lines(data_file: Path) -> Lines:
+    """Statement and executed lines per file, the compiled functions' lines left out."""
     import coverage
 
     cov = coverage.Coverage(data_file=str(data_file), config_file=False)
@@ -126,7 +150,8 @@ def measured_lines(data_file: Path) -> Lines:
     statements, executed = {}, {}
     for path in source_files():
         _, lines, _, missing, _ = cov.analysis2(str(path))
-        statements[path], executed[path] = set(lines), set(lines) - set(missing)
+        kept = set(lines) - compiled_lines(path)
+        statements[path], executed[path] = kept, kept - set(missing)
     return Lines(statements, executed)
 
 
@@ -147,7 +172,7 @@ def uncalled_functions(lines: Lines) -> tuple[list[Function], list[Function], li
         for f in public_functions(path):
             functions.append(f)
             body = [n for n in f.body_lines if n in lines.statements[path]]
-            if not body or body[0] == f.def_line:
+            if f.compiled or not body or body[0] == f.def_line:
                 unchecked.append(f)
             elif not any(n in lines.executed[path] for n in body):
                 uncalled.append(f)
@@ -163,7 +188,9 @@ def check_public_functions(lines: Lines) -> bool:
           f"{len(functions) - len(uncalled) - len(unchecked)}; slow-only: {len(uncalled) - len(missing)}; "
           f"unchecked: {len(unchecked)}")
     for f in unchecked:
-        print(f"  unchecked (no statement apart from its def line, e.g. a protocol stub): {f.name}")
+        why = ("numba-compiled: coverage.py cannot trace it (tests/test_kernel.py checks the kernel against the "
+               "reference loop)") if f.compiled else "no statement apart from its def line, e.g. a protocol stub"
+        print(f"  unchecked ({why}): {f.name}")
     for f in uncalled:
         if f.name in SLOW_ONLY:
             print(f"  slow-only: {f.name} -- {SLOW_ONLY[f.name]}")

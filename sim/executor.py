@@ -152,8 +152,9 @@ class Processes:
         tracker = _Tracker(jobs, progress)
         context = multiprocessing.get_context("spawn")
         if self.persistent:
-            if self._pool is None:
-                self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=context)
+            if self._pool is None:  # its workers ignore Ctrl-C and exit with their parent, as a study's do
+                self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=context,
+                                                 initializer=_worker_start)
             with _environment(self.env):  # the workers are spawned by the submits
                 futures = [self._pool.submit(job, _quiet) for job in jobs]
             return _collect(futures, tracker)

@@ -168,7 +168,8 @@ def test_step_is_measured_on_the_nozzle_and_the_rod(tmp_path, capsys):
     assert s["valve_current_beyond_rated_s"] == 0.0 and s["commanded_angle_deg"] == s["limited_angle_deg"] == 1.0
     assert info["scenario"]["envelope"]["rated_current_a"] == 0.04
     # finding 29: the headline figures are printed
-    assert f"nozzle X_L1: 2 % settling {s['nozzle_settling_time_2pct_s']:.3f} s, overshoot 7.8 %" in printed
+    assert (f"nozzle X_L1: 2 % settling {s['nozzle_settling_time_2pct_s']:.3f} s, overshoot "
+            f"{s['nozzle_overshoot_pct']:.1f} %") in printed  # the value itself is checked above (7.73 with MuJoCo 4.2)
     assert "rod X_p    : 2 % settling" in printed and "rated 40 mA" in printed and "limits: " in printed
     # the report shows the same, from the CSV again
     md = rp.render_markdown(rp.build_report(RunRecord.from_folder(out), out))

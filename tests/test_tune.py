@@ -183,6 +183,8 @@ def test_crossing_bounds_are_refused(tmp_path):
      "0 < Q < 1"),
     (("--amplitude-deg", "30"), "--amplitude-deg"),
     (("--popsize", "1"), "--popsize"),
+    (("--name", "three-notch"), "--name"),
+    (("--name", "a b"), "--name"),
 ])
 def test_cli_bad_input(tmp_path, extra, fragment):
     r = run_gimbal("tune", "--spec", TIGHT, *extra, "--out", tmp_path / "out", cwd=tmp_path)

@@ -4,6 +4,7 @@ found by a seeded global search on the amplitude-aware linearized loop and verif
 from __future__ import annotations
 
 import dataclasses
+import re
 import sys
 import time
 from pathlib import Path
@@ -191,6 +192,9 @@ def run(args) -> int:
     specs = _specs(args.spec)
     preset = setup.preset.name
     name = args.name or f"{preset}-tuned"
+    if not re.fullmatch(r"[A-Za-z0-9_-]+", name) or name in setup.config.control.get("presets", {}):
+        raise InputError(f"--name: expected a new preset name of letters, digits, '-' and '_' (not one of "
+                         f"{', '.join(setup.config.control.get('presets', {}))}), got {name!r}")
     space = build_space(dict(setup.config.control), preset, [x for x in args.free.split(",") if x.strip()],
                         args.bound, args.add_notch, args.add_dpf)
     samples, tol = _samples(args, setup, args.seed)
@@ -323,8 +327,8 @@ def _figure(problem, setup, result, verification, name):
         base, plant = plant_of(problem, ())
         candidate = dataclasses.replace(base, preset=candidate_preset(problem, problem.space.settings(u)))
         lin = balanced_channels(candidate, plant, grid, problem.amplitude_deg)[channel]
-        shown = problem.preset if label == "start" else name
+        shown = f"start {problem.preset}" if label == "start" else f"tuned {name}"
         if sim.response is not None:
             curves.append((f"{shown}, simulated", response_of(grid, sim.response, channel, "simulated"), True, label))
         curves.append((f"{shown}, linearized (balanced)", response_of(grid, lin, channel, "linearized"), False, label))
-    return tune_figure(problem.specs, curves, f"{channel} at {problem.amplitude_deg:g} deg: {problem.preset} and {name}")
+    return tune_figure(problem.specs, curves, f"{channel} at {problem.amplitude_deg:g} deg, nominal plant: start {problem.preset} and tuned {name}")

@@ -22,9 +22,12 @@ def parameter_rows(doc: dict) -> list[tuple[str, ...]]:
 
 
 def result_rows(doc: dict) -> list[tuple[str, ...]]:
-    """Per specification and design: the linearized and the simulated score on the nominal plant, pass, and
-    the pass rate over the plants (with tolerances)."""
+    """Per specification and design: the linearized score (with tolerances also the worst plant's) and the
+    simulated one on the nominal plant, pass, and the simulated pass rate over the plants (with tolerances)."""
     rows = [("specification", "design", "linearized score", "simulated score", "simulated", "pass rate")]
+    if doc["inputs"]["tolerances"] is not None:
+        rows[0] = ("specification", "design", "linearized score (nominal / worst)", "simulated score (nominal)",
+                   "simulated (nominal)", "simulated pass rate")
     for spec in doc["inputs"]["specs"]:
         n = spec["name"]
         for label in ("start", "tuned"):
@@ -32,8 +35,11 @@ def result_rows(doc: dict) -> list[tuple[str, ...]]:
             sim = doc["verification"][label]
             plants = sim["plants"]
             rate = f"{100 * sim['pass_rate'][n]:.0f} % of {len(plants)}" if len(plants) > 1 else "-"
-            rows.append((n, label, _f(lin[0]["scores"][n]) if lin else "-", _f(plants[0]["scores"][n]),
-                         "pass" if plants[0]["passed"][n] else "FAIL", rate))
+            score = _f(lin[0]["scores"][n]) if lin else "-"
+            if len(lin) > 1:  # the nominal and the worst plant
+                score += " / " + _f(min((p["scores"][n] for p in lin if p["scores"][n] is not None), default=None))
+            rows.append((n, label, score, _f(plants[0]["scores"][n]), "pass" if plants[0]["passed"][n] else "FAIL",
+                         rate))
     return rows
 
 

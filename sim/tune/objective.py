@@ -104,11 +104,6 @@ class Assessment:
     plants: tuple[PlantFigures, ...]
     error: str | None = None
 
-    @property
-    def score(self) -> float:
-        """The smallest specification score over the plants (NaN when it failed)."""
-        return min((min(p.scores) for p in self.plants), default=math.nan)
-
 
 _PLANTS: dict = {}  # (model, config, preset, sets) -> (Setup, LinearPlant), per process
 

@@ -80,10 +80,6 @@ class Space:
     added: tuple[Setting, ...] = ()
 
     @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(f.name for f in self.free)
-
-    @property
     def start_unit(self) -> np.ndarray:
         return np.array([f.unit_of(f.start) for f in self.free])
 
