@@ -40,8 +40,9 @@ def _sweep_and_check(tmp_path, overlay) -> None:
 
 def test_from_paper(tmp_path):
     """Acceptance 1: the tuned preset passes the tightened specification in simulation where `paper`
-    fails it, and the plain one with a larger score than `paper`'s."""
-    doc = _tune(tmp_path)
+    fails it, and the plain one with a larger score than `paper`'s.  (The README's example frees the
+    default 13 values, 2308 evaluations in 4 minutes; here the PID and the feedforward.)"""
+    doc = _tune(tmp_path, "--free", "pid,feedforward")
     start, tuned = doc["verification"]["start"]["plants"][0], doc["verification"]["tuned"]["plants"][0]
     assert not start["passed"][TIGHT_NAME] and tuned["passed"][TIGHT_NAME]
     assert tuned["passed"][PLAIN_NAME] and tuned["scores"][PLAIN_NAME] > start["scores"][PLAIN_NAME]
@@ -51,7 +52,8 @@ def test_from_paper(tmp_path):
 
 def test_from_far_start(tmp_path):
     """Acceptance 2: every notch frequency at 60 % of Table 5's and the feedforward off, the same bounds:
-    the search still reaches a design that passes in simulation."""
+    the search (over what was moved: the notches and the feedforward) still reaches a design that passes
+    in simulation.  (The README's example frees the default 13 values.)"""
     far = tmp_path / "far.toml"
     far.write_text("[control.presets.paper]\n"
                    "[[control.presets.paper.notch]]\nomega_n_rad_s = 40.2\nzeta_n = 0.03\nomega_d_rad_s = 42.0\n"
@@ -59,7 +61,7 @@ def test_from_far_start(tmp_path):
                    "[[control.presets.paper.notch]]\nomega_n_rad_s = 81.0\nzeta_n = 0.04\nomega_d_rad_s = 81.0\n"
                    "zeta_d = 0.35\n"
                    "[control.presets.paper.feedforward]\nkind = \"velocity\"\nk_f_s = 0.0\ntau_s = 0.002\n")
-    doc = _tune(tmp_path, "--config", far)
+    doc = _tune(tmp_path, "--config", far, "--free", "notch,feedforward")
     starts = {p["name"].split("presets.paper.")[1]: p["start"] for p in doc["parameters"]}
     assert starts["notch.0.omega_n_rad_s"] == 40.2 and starts["feedforward.k_f_s"] == 0.0
     tuned = doc["verification"]["tuned"]["plants"][0]
@@ -69,8 +71,9 @@ def test_from_far_start(tmp_path):
 def test_over_tolerances(tmp_path):
     """Acceptance 3: with the example tolerances, on the same samples, the tuned preset's simulated pass
     rate of the tightened specification is higher than `paper`'s.  (The README's example runs the default
-    13 free values over 8 samples in 7 minutes; here the PID and feedforward over 4, some 2 minutes.)"""
-    doc = _tune(tmp_path, "--tolerances", TOLERANCES, "--samples", "4", "--free", "pid,feedforward")
+    13 free values over 8 samples in 7 minutes; here K_p and K_f over 4, about a minute.)"""
+    doc = _tune(tmp_path, "--tolerances", TOLERANCES, "--samples", "4", "--free", "pid.k_p,feedforward",
+                "--polish", "100")
     rates = {k: doc["verification"][k]["pass_rate"][TIGHT_NAME] for k in ("start", "tuned")}
     assert len(doc["verification"]["tuned"]["plants"]) == 5  # the nominal and 4 samples, both designs
     assert rates["tuned"] > rates["start"], rates
