@@ -212,7 +212,8 @@ def assess(problem: Problem, u) -> Assessment:
         candidate = dataclasses.replace(setup, preset=preset)
         try:
             plants.append(assess_plant(problem, candidate, plant))
-        except (ArithmeticError, np.linalg.LinAlgError, InputError) as exc:  # a loop too unstable to balance
+        except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:  # a loop too unstable to balance, a
+            # filter the controller's own checks refuse (control's errors are ValueErrors, as InputError is)
             return Assessment(-2 * PENALTY, False, tuple(plants), f"{type(exc).__name__}: {exc}")
     objective = aggregate([p.objective for p in plants], problem.quantile)
     return Assessment(objective, all(p.violation == 0.0 for p in plants), tuple(plants))
