@@ -89,7 +89,7 @@ class SearchResult:
 
 
 def _assess_many(problem: Problem, executor: Executor, units) -> list[Assessment]:
-    """Assess candidates on the executor: as many jobs as workers (contiguous chunks)."""
+    """Assess candidates on the executor: as many jobs as workers, each every n-th candidate."""
     units = [tuple(float(x) for x in u) for u in units]
     n = max(1, min(executor.workers, len(units)))
     chunks = [tuple(units[k::n]) for k in range(n)]  # interleaved: a chunk's cost does not depend on its place
