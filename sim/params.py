@@ -273,3 +273,17 @@ def implausible(name: str, value: float) -> str | None:
         return None
     return (f"{name} = {_fmt(value)} {p.unit} is outside its plausible range {_fmt(p.plausible[0])} .. "
             f"{_fmt(p.plausible[1])} {p.unit} ({p.source})")
+
+
+def parse_range(text: str, where: str) -> tuple[float, float]:
+    """'LO:HI' (SI numbers) -> (lo, hi) with finite lo < hi; ConfigError naming `where` on anything else."""
+    lo, sep, hi = text.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        a, b = float(lo), float(hi)
+    except ValueError:
+        raise ConfigError(f"{where}: expected bounds LO:HI (two numbers in SI units), got {text!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b) and a < b):
+        raise ConfigError(f"{where}: expected finite bounds LO < HI, got {text!r}")
+    return a, b

@@ -50,13 +50,6 @@ def _csv(run: Path) -> Path:
     return run
 
 
-def _figures(m) -> dict:
-    lm = m.loops[0]
-    return {"gain_margin_db": None if lm.gain_margin is None else lm.gain_margin.margin,
-            "phase_margin_deg": None if lm.phase_margin is None else lm.phase_margin.margin,
-            "delay_margin_s": lm.delay_margin_s, "modulus_margin": lm.modulus_margin, "disk_alpha": lm.disk_alpha}
-
-
 def run(args) -> int:
     spec = read_spec(args.spec)
     csv = _csv(args.run)
@@ -72,7 +65,7 @@ def run(args) -> int:
             raise InputError(f"{args.spec} [margins]: expected the loop gain ({CHANNEL}) beside the response, got a "
                              f"plain table {csv}")
         loop = select_frf(table, CHANNEL, spec.source, where=f"{csv} (for [margins])")
-        check = type(check)(spec, check.points, check_margins(spec, _figures(margins(loop_from_response(loop)))))
+        check = type(check)(spec, check.points, check_margins(spec, margins(loop_from_response(loop)).loops[0].figures()))
     try:
         save_figure(spec_figure(check, response, f"{spec.name}: {response.label()} of {args.run.name}"), plot)
     except OSError as exc:

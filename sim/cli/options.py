@@ -15,6 +15,7 @@ from engine_gimbal.sim import params
 from engine_gimbal.sim.config import Setting
 from engine_gimbal.sim.errors import ExitCode, InputError
 from engine_gimbal.sim.executor import machine_workers
+from engine_gimbal.sim.frequency.sweep import DEFAULT_FREQUENCIES
 from engine_gimbal.sim.io import check_target
 from engine_gimbal.sim.output.recording.scene import DEFAULT_MAGNIFY, MAX_MAGNIFY
 from engine_gimbal.sim.timedomain.batch import DEFAULT_ENGINE, ENGINES
@@ -220,3 +221,16 @@ def progress_bar(label: str, clock=time.monotonic):
         sys.stderr.flush()
 
     return show
+
+
+def frequency_grid(text: str | None) -> tuple[float, ...]:
+    """--frequencies LIST: comma-separated rad/s, at least two, increasing, > 0 (default: the sweep's grid)."""
+    if text is None:
+        return DEFAULT_FREQUENCIES
+    try:
+        values = tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise InputError(f"--frequencies: expected comma-separated numbers in rad/s, got {text!r}") from None
+    if len(values) < 2 or any(b <= a for a, b in zip(values, values[1:])) or values[0] <= 0:
+        raise InputError(f"--frequencies: expected at least two increasing frequencies > 0 rad/s, got {text!r}")
+    return values

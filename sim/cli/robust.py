@@ -16,6 +16,7 @@ from engine_gimbal.sim.cli.options import (
     add_controller,
     add_model,
     eta_text,
+    frequency_grid,
     settings,
     show_config,
 )
@@ -23,7 +24,6 @@ from engine_gimbal.sim.errors import ExitCode, InputError
 from engine_gimbal.sim.executor import ONE_BLAS_THREAD, Processes, cluster_executor, machine_workers
 from engine_gimbal.sim.frequency.response import FrequencyResponse
 from engine_gimbal.sim.frequency.spec import read_spec
-from engine_gimbal.sim.frequency.sweep import DEFAULT_FREQUENCIES
 from engine_gimbal.sim.io import check_target, dumps, save_figure, write_atomic
 from engine_gimbal.sim.linear.linearize import linear_plant
 from engine_gimbal.sim.output.plots.robust import bands_figure
@@ -105,18 +105,6 @@ def add_parser(sub, presets):
     return p
 
 
-def _frequencies(text: str | None) -> tuple[float, ...]:
-    if text is None:
-        return DEFAULT_FREQUENCIES
-    try:
-        values = tuple(float(x) for x in text.split(",") if x.strip())
-    except ValueError:
-        raise InputError(f"--frequencies: expected comma-separated numbers in rad/s, got {text!r}") from None
-    if len(values) < 2 or any(b <= a for a, b in zip(values, values[1:])) or values[0] <= 0:
-        raise InputError(f"--frequencies: expected at least two increasing frequencies > 0 rad/s, got {text!r}")
-    return values
-
-
 def _check(args) -> None:
     if not args.tolerances.is_file():
         raise InputError(f"--tolerances: expected a tolerance file, got {args.tolerances}, which does not exist")
@@ -162,7 +150,7 @@ def run(args) -> int:
     _check(args)
     spec = None if args.spec is None else read_spec(args.spec)
     base = StudyBase(None if args.model is None else str(args.model), None if args.config is None else str(args.config),
-                     args.controller, settings(args, ALIASES), _frequencies(args.frequencies), args.amplitude_deg, spec)
+                     args.controller, settings(args, ALIASES), frequency_grid(args.frequencies), args.amplitude_deg, spec)
     setup = base.setup()
     if args.show_config:
         sys.stdout.write(show_config(setup))

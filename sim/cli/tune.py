@@ -14,6 +14,7 @@ from engine_gimbal.sim.cli.options import (
     add_aliases,
     add_config,
     add_model,
+    frequency_grid,
     run_folder,
     settings,
     show_config,
@@ -29,6 +30,7 @@ from engine_gimbal.sim.output.tune import report_markdown, summary_text
 from engine_gimbal.sim.plant.setup import load_setup
 from engine_gimbal.sim.robust.design import make_design
 from engine_gimbal.sim.robust.tolerances import resolve_tolerances
+from engine_gimbal.sim.timedomain.sources import validate_frequencies
 from engine_gimbal.sim.tune import record
 from engine_gimbal.sim.tune.objective import (
     Problem,
@@ -122,18 +124,6 @@ def add_parser(sub, presets):
     return p
 
 
-def _frequencies(text: str | None) -> tuple[float, ...]:
-    if text is None:
-        return DEFAULT_FREQUENCIES
-    try:
-        values = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        raise InputError(f"--frequencies: expected comma-separated numbers in rad/s, got {text!r}") from None
-    if len(values) < 2 or any(not (0 < w < 1e4) for w in values) or list(values) != sorted(set(values)):
-        raise InputError(f"--frequencies: expected at least 2 increasing frequencies in (0, 1e4) rad/s, got {text!r}")
-    return values
-
-
 def _check(args) -> None:
     a = args.amplitude_deg
     if not (0.0 < a <= 8.0):
@@ -199,8 +189,8 @@ def run(args) -> int:
                         args.bound, args.add_notch, args.add_dpf)
     samples, tol = _samples(args, setup, args.seed)
     req = Requirements(args.min_gain_margin_db, args.min_phase_margin_deg, args.min_delay_margin_s)
-    problem = Problem(model, config, preset, sets, space, specs, _frequencies(args.frequencies), args.amplitude_deg,
-                      req, samples, args.quantile)
+    grid = validate_frequencies(frequency_grid(args.frequencies), setup.config.simulation.control_period)
+    problem = Problem(model, config, preset, sets, space, specs, grid, args.amplitude_deg, req, samples, args.quantile)
     out = run_folder(args.out, "tune")
     search_settings = SearchSettings(args.seed, args.popsize, args.generations, SearchSettings.tol, args.polish)
     start = assess(problem, space.start_unit)

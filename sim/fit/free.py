@@ -9,7 +9,6 @@ range.  Integer parameters (orders, switches) cannot be fitted.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from engine_gimbal.sim import params
@@ -39,19 +38,6 @@ class FreeParameter:
 
 def _fmt(x: float) -> str:
     return f"{x:.6g}"
-
-
-def _bounds(text: str, name: str) -> tuple[float, float]:
-    lo, sep, hi = text.partition(":")
-    try:
-        if not sep:
-            raise ValueError
-        a, b = float(lo), float(hi)
-    except ValueError:
-        raise InputError(f"--free {name}: expected bounds LO:HI (two numbers in SI units), got {text!r}") from None
-    if not (math.isfinite(a) and math.isfinite(b) and a < b):
-        raise InputError(f"--free {name}: expected finite bounds LO < HI, got {text!r}")
-    return a, b
 
 
 def parse_free(text: str, values: dict) -> tuple[FreeParameter, ...]:
@@ -87,7 +73,7 @@ def parse_free(text: str, values: dict) -> tuple[FreeParameter, ...]:
             raise InputError(f"--free {name}: expected bounds NAME=LO:HI, as it has no plausible range (its sense "
                              f"range is {_fmt(p.sense[0])} .. {_fmt(p.sense[1])}{unit})")
         if sep:
-            lo, hi = _bounds(rest.strip(), name)
+            lo, hi = params.parse_range(rest.strip(), f"--free {name}")
             if lo < allowed[0] or hi > allowed[1]:
                 raise InputError(f"--free {name}: expected bounds inside its {what} {_fmt(allowed[0])} .. "
                                  f"{_fmt(allowed[1])}{unit}, got {_fmt(lo)} .. {_fmt(hi)}{unit}")

@@ -110,6 +110,16 @@ class LoopMargins:
         """The phase variation the disk tolerates (with the gain range), deg."""
         return float(np.degrees(2 * np.arctan(self.disk_alpha / 2)))
 
+    def figures(self) -> dict:
+        """The figures a specification's [margins] name (frequency.spec.MARGIN_KEYS): gain margin (dB, of
+        the nearest phase crossing), phase margin (deg), delay margin (s), modulus margin, disk alpha;
+        None where the band has no crossing."""
+        gm, pm = self.gain_margin, self.phase_margin
+        return {"gain_margin_db": None if gm is None else gm.margin,
+                "phase_margin_deg": None if pm is None else pm.margin,
+                "delay_margin_s": self.delay_margin_s, "modulus_margin": self.modulus_margin,
+                "disk_alpha": self.disk_alpha}
+
     def as_dict(self) -> dict:
         gm, pm = self.gain_margin, self.phase_margin
         lo, hi = self.disk_gain_range_db

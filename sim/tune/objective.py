@@ -124,13 +124,6 @@ def candidate_preset(problem: Problem, sets: tuple[Setting, ...]):
         return select_preset(config.control, problem.preset)
 
 
-def figures_of(lm) -> dict:
-    """The margin figures (frequency.spec.MARGIN_KEYS) of one loop's margins; None where there is none."""
-    gm, pm = lm.gain_margin, lm.phase_margin
-    return {"gain_margin_db": None if gm is None else gm.margin, "phase_margin_deg": None if pm is None else pm.margin,
-            "delay_margin_s": lm.delay_margin_s, "modulus_margin": lm.modulus_margin, "disk_alpha": lm.disk_alpha}
-
-
 def _shortfall(value, minimum: float, unreadable_passes: bool = False) -> float:
     """How far a figure falls short of its minimum, relative to it (0 when it holds)."""
     if value is None:
@@ -176,10 +169,10 @@ def assess_plant(problem: Problem, setup: Setup, plant: LinearPlant) -> PlantFig
     req = problem.requirements
     stability = sampled_loop_stability(plant.small_signal, setup.preset, setup.current_per_metre, h, delay)
     violation = 0.0 if stability.stable else 1.0 + (stability.radius - STABLE_RADIUS) / 1e-3
-    small = figures_of(margins(small_signal_loop(setup, plant)).loops[0])
+    small = margins(small_signal_loop(setup, plant)).loops[0].figures()
     grid = np.asarray(problem.frequencies_rad_s, float)
     chans = balanced_channels(setup, plant, grid, problem.amplitude_deg)
-    loop = figures_of(margins(LoopResponse.single(grid, chans["open_loop_direct"], "balanced")).loops[0])
+    loop = margins(LoopResponse.single(grid, chans["open_loop_direct"], "balanced")).loops[0].figures()
     violation += _required(small, req, h) + _required(loop, req, h)
     scores, passed = [], []
     for spec in problem.specs:

@@ -98,16 +98,10 @@ class Space:
 def parse_bound(text: str) -> tuple[str, float, float]:
     """'NAME=LO:HI' -> (name, lo, hi); InputError on anything else."""
     name, sep, rest = text.partition("=")
-    lo, colon, hi = rest.partition(":")
-    try:
-        if not sep or not colon:
-            raise ValueError
-        low, high = float(lo), float(hi)
-    except ValueError:
-        raise InputError(f"--bound: expected NAME=LO:HI (SI numbers), got {text!r}") from None
-    if not (math.isfinite(low) and math.isfinite(high) and low < high):
-        raise InputError(f"--bound {name.strip()}: expected finite LO < HI, got {lo.strip()}:{hi.strip()}")
-    return name.strip(), low, high
+    if not sep or not name.strip():
+        raise InputError(f"--bound: expected NAME=LO:HI (SI numbers), got {text!r}")
+    lo, hi = params.parse_range(rest.strip(), f"--bound {name.strip()}")
+    return name.strip(), lo, hi
 
 
 def _preset_table(control: dict, preset: str) -> dict:

@@ -43,6 +43,18 @@ def log_omega_axis(ax, label: str = "omega, rad/s") -> None:
         ax.set_xlabel(label)
 
 
+def bode_axes(ax_amplitude, ax_phase, amplitude_label: str = "amplitude, dB", phase_label: str = "phase, deg") -> None:
+    """An amplitude axes above a phase one: their y labels, log omega axes with major and minor grids,
+    the omega label under the lower one."""
+    ax_amplitude.set_ylabel(amplitude_label)
+    ax_phase.set_ylabel(phase_label)
+    for ax in (ax_amplitude, ax_phase):
+        log_omega_axis(ax, "")
+        ax.grid(True, which="major", alpha=0.35)
+        ax.grid(True, which="minor", alpha=0.12)
+    ax_phase.set_xlabel("omega, rad/s")
+
+
 def legend_right(ax, handles=None, labels=None, title: str | None = None, fontsize: float = 7.5):
     """The axes' legend to the right of it, top aligned (outside the data)."""
     kw = {} if handles is None else {"handles": handles, "labels": labels}

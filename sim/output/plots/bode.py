@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from engine_gimbal.sim.frequency.response import FrequencyResponse
-from engine_gimbal.sim.output.plots.axes import legend_below, log_omega_axis
+from engine_gimbal.sim.output.plots.axes import bode_axes, legend_below
 from engine_gimbal.sim.signals import CHANNEL_GROUPS, channel
 
 REFERENCE_LINES = {  # group -> (amplitude levels dB, phase levels deg): drawn thin, grey
@@ -74,13 +74,7 @@ def draw_bode(ax_amplitude, ax_phase, responses: list[FrequencyResponse]) -> Non
         ax_amplitude.plot(r.omega_rad_s, r.amplitude_db, label=f"{label} ({r.source}{at})", **style)
         if r.phase_deg is not None:
             ax_phase.plot(r.omega_rad_s, r.phase_deg, label=f"{label} ({r.source}{at})", **style)
-    ax_amplitude.set_ylabel("amplitude, dB")
-    ax_phase.set_ylabel("phase, deg")
-    for ax in (ax_amplitude, ax_phase):
-        log_omega_axis(ax, "")
-        ax.grid(True, which="major", alpha=0.35)
-        ax.grid(True, which="minor", alpha=0.12)
-    ax_phase.set_xlabel("omega, rad/s")
+    bode_axes(ax_amplitude, ax_phase)
 
 
 def _curve_order(curve: str) -> tuple:

@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 
 from engine_gimbal.sim.linear.loopgain import LoopResponse
 from engine_gimbal.sim.linear.margins import LoopMargins
-from engine_gimbal.sim.output.plots.axes import legend_below, log_omega_axis
+from engine_gimbal.sim.output.plots.axes import bode_axes, legend_below
 
 COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray")
 
@@ -107,13 +107,7 @@ def loop_bode_figure(entries: list[tuple[LoopResponse, LoopMargins]], title: str
     for level in np.arange(-180.0 + 360.0 * np.ceil((phases.min() + 180.0) / 360.0), phases.max() + 1.0, 360.0):
         ax_p.axhline(level, color="grey", lw=0.6)
     ax_a.axhline(0.0, color="grey", lw=0.6)
-    ax_a.set_ylabel("loop amplitude, dB")
-    ax_p.set_ylabel("loop phase, deg")
-    for ax in (ax_a, ax_p):
-        log_omega_axis(ax, "")
-        ax.grid(True, which="major", alpha=0.35)
-        ax.grid(True, which="minor", alpha=0.12)
-    ax_p.set_xlabel("omega, rad/s")
+    bode_axes(ax_a, ax_p, "loop amplitude, dB", "loop phase, deg")
     lo = min(r.omega_rad_s[0] for r, _ in entries)
     hi = max(r.omega_rad_s[-1] for r, _ in entries)
     for ax in (ax_a, ax_p):

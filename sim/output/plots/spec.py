@@ -10,7 +10,7 @@ from matplotlib.lines import Line2D
 
 from engine_gimbal.sim.frequency.response import FrequencyResponse
 from engine_gimbal.sim.frequency.spec import SpecCheck
-from engine_gimbal.sim.output.plots.axes import legend_below, log_omega_axis
+from engine_gimbal.sim.output.plots.axes import bode_axes, legend_below
 
 ENVELOPE_POINTS = 400  # the envelope's curves drawn on this many log-spaced frequencies
 
@@ -22,9 +22,9 @@ def spec_figure(check: SpecCheck, response: FrequencyResponse, title: str) -> Fi
     lo, hi = spec.span_rad_s
     w = np.geomspace(lo, hi, ENVELOPE_POINTS)
     w = np.union1d(w, [p.omega_rad_s for p in spec.points])
-    for ax, (lower, upper), values, unit in (
-            (ax_a, ("amplitude_min_db", "amplitude_max_db"), response.amplitude_db, "amplitude, dB"),
-            (ax_p, ("phase_min_deg", "phase_max_deg"), response.phase_deg, "phase, deg")):
+    for ax, (lower, upper), values in (
+            (ax_a, ("amplitude_min_db", "amplitude_max_db"), response.amplitude_db),
+            (ax_p, ("phase_min_deg", "phase_max_deg"), response.phase_deg)):
         for name, side in ((lower, "below"), (upper, "above")):  # triangles point into the allowed side
             b = spec.bound_at(name, w)
             if np.isfinite(b).any():
@@ -39,11 +39,7 @@ def spec_figure(check: SpecCheck, response: FrequencyResponse, title: str) -> Fi
                if getattr(c, margin) is not None and getattr(c, margin) < 0.0]
         if pts:
             ax.plot(*zip(*pts), "x", color="tab:red", ms=8, mew=2)
-        ax.set_ylabel(unit)
-        log_omega_axis(ax, "")
-        ax.grid(True, which="major", alpha=0.35)
-        ax.grid(True, which="minor", alpha=0.12)
-    ax_p.set_xlabel("omega, rad/s")
+    bode_axes(ax_a, ax_p)
     ax_a.set_title(title, fontsize=9)
     handles = [Line2D([], [], color="tab:blue", marker="o", ms=3), Line2D([], [], color="tab:red", ls="--"),
                Line2D([], [], color="tab:red", marker="x", ls="", mew=2)]

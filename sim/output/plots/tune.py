@@ -8,7 +8,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from engine_gimbal.sim.frequency.response import FrequencyResponse
-from engine_gimbal.sim.output.plots.axes import legend_below, log_omega_axis
+from engine_gimbal.sim.output.plots.axes import bode_axes, legend_below
 
 ENVELOPE_POINTS = 400
 COLORS = ("tab:gray", "tab:blue")  # start, tuned
@@ -38,12 +38,7 @@ def tune_figure(specs, curves, title: str) -> Figure:
         ax_p.plot(r.omega_rad_s, r.phase_deg, color=color, **style)
         handles.append(line)
         labels.append(label)
-    for ax, unit in ((ax_a, "amplitude, dB"), (ax_p, "phase, deg")):
-        ax.set_ylabel(unit)
-        log_omega_axis(ax, "")
-        ax.grid(True, which="major", alpha=0.35)
-        ax.grid(True, which="minor", alpha=0.12)
-    ax_p.set_xlabel("omega, rad/s")
+    bode_axes(ax_a, ax_p)
     ax_a.set_title(title, fontsize=9)
     legend_below(ax_p, handles, labels, ncol=2)
     fig.subplots_adjust(bottom=0.24, hspace=0.15)
